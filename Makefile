@@ -1,0 +1,21 @@
+# Two commands do all set-up: `make demo` (set up, run the default scenario) and `make test`.
+SHELL := /bin/bash
+.PHONY: setup demo test lint bench clean
+
+setup:
+	@bash scripts/bootstrap.sh
+
+demo: setup
+	@scripts/rsw run example1
+
+test: setup
+	@source scripts/env.sh && python -m ruff check . && python -m pytest -q tests
+
+lint: setup
+	@source scripts/env.sh && python -m ruff check .
+
+bench: setup
+	@scripts/rsw bench
+
+clean:
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log ros2_ws/.rsw-build

@@ -1,0 +1,54 @@
+"""Attacker node on the sensor-to-controller channel: Bernoulli deception and DoS.
+
+A dropped packet is replaced by a lost-slot notice on the measurement topic (empty x,
+mode 0): it tells the controller that slot k has passed without carrying any of its data,
+and keeps one message per step on one topic, so there is no cross-topic ordering to race.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rsw_msgs.msg import AttackEvent, PlantState
+
+from rsw_core import attacks
+from rsw_graph import topics
+from rsw_graph.base import LoopNode, stamp
+
+
+class AttackerNode(LoopNode):
+    def __init__(self) -> None:
+        super().__init__("rsw_attacker")
+        sc = self.scenario
+        self.draws = attacks.draw(sc.seed, self.run_index, sc.steps, sc.n_x)
+        self._meas = self.create_publisher(PlantState, topics.MEASUREMENT, topics.DATA_QOS)
+        self._events = self.create_publisher(AttackEvent, topics.EVENTS, topics.DATA_QOS)
+        self._sub = self.create_subscription(PlantState, topics.STATE, self._on_state, topics.DATA_QOS)
+        self.expect_subscribers(self._meas, 1, by_recorder=True)
+        self.expect_subscribers(self._events, 0, by_recorder=True)
+        self.expect_publishers(self._sub, 1)
+
+    def _on_state(self, msg: PlantState) -> None:
+        k = msg.k
+        sc = self.scenario
+        if k >= sc.steps:  # the final state x(N) needs no packet
+            return
+        x = np.asarray(msg.x, dtype=np.float64)
+        ch = attacks.channel(sc.attack, x, *self.draws.at(k))
+        ev = AttackEvent()
+        stamp(ev.header, k, self.dt_ns)
+        ev.k = k
+        ev.deception = bool(ch.alpha)
+        ev.dos = bool(ch.beta)
+        ev.x_a = ch.x_a.tolist() if ch.alpha else []
+        self._events.publish(ev)
+
+        out = PlantState()
+        out.header = msg.header
+        out.k = k
+        out.strategy = msg.strategy
+        if ch.delivered:
+            out.x = ch.measured.tolist()
+            out.mode = msg.mode
+        else:
+            out.mode = 0
+        self._meas.publish(out)

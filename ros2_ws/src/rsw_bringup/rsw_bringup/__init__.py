@@ -1,0 +1,1 @@
+"""Launcher, recorder, process host, inspection tools and benchmarks of rsw."""

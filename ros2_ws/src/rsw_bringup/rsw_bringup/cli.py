@@ -1,0 +1,145 @@
+"""The `rsw` command line: run scenarios through the node graph, simulate, benchmark."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from rsw_core import scenario as scn
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+
+def _root() -> Path:
+    import os
+
+    return Path(os.environ.get("RSW_ROOT", Path.cwd()))
+
+
+def _load(spec: str, steps: int | None, seed: int | None) -> scn.Scenario:
+    sc = scn.load(spec)
+    if steps is not None or seed is not None:
+        sc = sc.with_overrides(steps=steps, seed=seed)
+    return sc
+
+
+def _default_out(sc: scn.Scenario) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return _root() / "runs" / f"{sc.name}-s{sc.seed}-{stamp}.mcap"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rsw_bringup import launcher, runio
+
+    sc = _load(args.scenario, args.steps, args.seed)
+    out = Path(args.out) if args.out else _default_out(sc)
+    if out.suffix != ".mcap":
+        raise scn.ScenarioError("--out", f"must name a .mcap file, got '{out}'")
+    if out.exists() and not args.force:
+        raise scn.ScenarioError("--out", f"'{out}' exists; pass --force to overwrite it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    layout = "in-process" if args.in_process else "processes"
+    try:
+        res = launcher.run(sc, out, layout=layout, domain_id=args.domain_id, timeout_s=args.timeout)
+    except launcher.RunError as exc:
+        print(f"rsw run: failed: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    s = runio.summary(runio.read_run(out))
+    s.update(run_id=res.run_id, domain_id=res.domain_id, seconds=round(res.seconds, 3))
+    if args.json:
+        print(json.dumps(s))
+    else:
+        print(f"run {res.run_id}: {sc.name} seed {sc.seed}, {s['steps']} steps in {res.seconds:.2f} s "
+              f"(domain {res.domain_id}, {layout})")
+        print(f"  file:       {out}")
+        print(f"  attacks:    {s['deception_steps']} deception steps delivered "
+              f"({s['deception_attempts']} attempted), {s['dos_steps']} DoS steps")
+        print(f"  final ||x||: {s['final_norm']:.6g}")
+    return EXIT_OK if s["complete"] else EXIT_FAIL
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from rsw_core.simulate import simulate
+
+    sc = _load(args.scenario, args.steps, args.seed)
+    if args.runs < 1:
+        raise scn.ScenarioError("--runs", f"must be >= 1, got {args.runs}")
+    tr = simulate(sc, runs=args.runs)
+    out = {"scenario": sc.name, "seed": sc.seed, "runs": args.runs, "steps": sc.steps,
+           "ms_x": tr.ms_x.tolist(), "chi": tr.chi.tolist()}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{sc.name}: {args.runs} runs x {sc.steps} steps (seed {sc.seed})")
+        print(f"  E||x(N)||^2 = {tr.ms_x[-1]:.6g}, ||chi(N)|| = {tr.chi[-1]:.6g}")
+    return EXIT_OK
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from rsw_bringup import bench
+
+    return bench.main(args)
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    for name in scn.builtin_names():
+        sc = scn.load(name)
+        print(f"{name}: {sc.description.split('.')[0]}.")
+    return EXIT_OK
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rsw", description="Emulate networked switched control systems under "
+                                "deception and DoS attacks as a ROS 2 node graph; record every run to MCAP.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario through the node graph and record it",
+                       description="Start plant, attacker, controller and recorder on a domain of their own "
+                       "(localhost-only discovery), run in lockstep, write one MCAP file, print a summary.")
+    r.add_argument("scenario", help="built-in name (see `rsw scenarios`) or path to a scenario YAML")
+    r.add_argument("--steps", type=int, help="override the scenario's steps")
+    r.add_argument("--seed", type=int, help="override the scenario's seed")
+    r.add_argument("--out", help="output .mcap (default: runs/<name>-s<seed>-<time>.mcap in the checkout)")
+    r.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
+    r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 101..232)")
+    r.add_argument("--timeout", type=float, help="seconds before the run is declared stuck")
+    r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    r.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("simulate", help="the vectorized reference simulator (no ROS)")
+    s.add_argument("scenario")
+    s.add_argument("--runs", type=int, default=100)
+    s.add_argument("--steps", type=int)
+    s.add_argument("--seed", type=int)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_simulate)
+
+    b = sub.add_parser("bench", help="measure loop speed against rclpy and UDP ring floors",
+                       description="Lockstep loop steps/s (recorded, unrecorded, in-process) against "
+                       "three-process rings (rclpy SingleThreaded/Events executors, plain UDP), one run.")
+    b.add_argument("--steps", type=int, default=3000, help="steps (ring cycles) per measurement")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_bench)
+
+    c = sub.add_parser("scenarios", help="list the built-in scenarios")
+    c.set_defaults(func=cmd_scenarios)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except scn.ScenarioError as exc:
+        print(f"rsw {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

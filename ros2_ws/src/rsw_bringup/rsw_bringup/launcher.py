@@ -1,0 +1,164 @@
+"""Launcher: starts the loop's nodes as processes on a domain of their own, waits, stops them.
+
+There is no ros2 launch in the PyPI wheels, so this is ours. Each run gets a free
+ROS_DOMAIN_ID (held by a lock file for the run's lifetime), localhost-only discovery and the
+Fast DDS profile that avoids the discovery stall. The recorder decides when the run is
+complete; any node that dies first fails the run.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+from ament_index_python.packages import get_package_share_directory
+
+from rsw_core.scenario import Scenario
+
+LOCK_DIR = Path(tempfile.gettempdir()) / "rsw-domains"
+DOMAINS = range(101, 233)  # Fast DDS's default port mapping allows domain ids up to 232
+LAYOUTS = {
+    "processes": [["plant"], ["attacker"], ["controller"], ["recorder"]],
+    "in-process": [["plant", "attacker", "controller", "recorder"]],
+}
+
+
+class RunError(RuntimeError):
+    """The run failed; the message says which node and why."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    output: Path
+    run_id: str
+    domain_id: int
+    seconds: float
+
+
+@contextmanager
+def domain_lease(requested: int | None = None) -> Iterator[int]:
+    """Hold an exclusive lock on a domain id so concurrent runs never share one."""
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    candidates = [requested] if requested is not None else list(DOMAINS)
+    for dom in candidates:
+        fh: IO[str] = open(LOCK_DIR / f"{dom}.lock", "w")  # noqa: SIM115 - held for the run
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            continue
+        try:
+            yield dom
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+        return
+    raise RunError(f"no free ROS domain id among {candidates[0]}..{candidates[-1]} (all in use by other rsw runs)")
+
+
+def ros_env(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(get_package_share_directory("rsw_bringup")) / "config" / "fastdds.xml")
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, run_index: int,
+                 record: bool) -> Path:
+    p = workdir / "params.yaml"
+    p.write_text(
+        "/**:\n  ros__parameters:\n"
+        f"    scenario_file: '{scenario_file}'\n"
+        f"    output: '{output}'\n"
+        f"    run_id: '{run_id}'\n"
+        f"    run_index: {run_index}\n"
+        f"    record: {'true' if record else 'false'}\n"
+    )
+    return p
+
+
+def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+    for proc in procs.values():
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for proc in procs.values():
+        left = max(0.0, deadline - time.monotonic())
+        try:
+            proc.wait(timeout=left)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
+def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "processes", record: bool = True,
+        domain_id: int | None = None, timeout_s: float | None = None) -> RunResult:
+    """Run one scenario through the node graph; returns when the recorder has finalized the file.
+
+    With record=False no MCAP is written; the run ends when the plant has taken every step.
+    """
+    if layout not in LAYOUTS:
+        raise RunError(f"unknown layout {layout!r}; allowed: {', '.join(LAYOUTS)}")
+    groups = LAYOUTS[layout]
+    if not record:
+        groups = [[n for n in g if n != "recorder"] for g in groups]
+        groups = [g for g in groups if g]
+    limit = timeout_s if timeout_s is not None else 60.0 + sc.steps * 0.02
+    run_id = uuid.uuid4().hex[:12]
+    output = output.resolve()
+    with tempfile.TemporaryDirectory(prefix="rsw-run-") as tmp, domain_lease(domain_id) as dom:
+        work = Path(tmp)
+        scenario_file = work / "scenario.yaml"
+        scenario_file.write_text(sc.to_yaml())
+        params = _params_file(work, scenario_file, output, run_id, run_index, record)
+        env = ros_env(dom)
+        env["ROS_LOG_DIR"] = str(work / "ros-log")
+        procs: dict[str, subprocess.Popen[bytes]] = {}
+        logs: dict[str, Path] = {}
+        start = time.monotonic()
+        try:
+            for group in groups:
+                name = "+".join(group)
+                logs[name] = work / f"{name}.log"
+                with open(logs[name], "wb") as log:
+                    procs[name] = subprocess.Popen(
+                        [sys.executable, "-m", "rsw_bringup.host", ",".join(group), "--ros-args",
+                         "--params-file", str(params)],
+                        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            # The recorder finishes a recorded run; without one, the plant's process does.
+            finisher = next(n for n in procs if ("recorder" if record else "plant") in n.split("+"))
+            while True:
+                time.sleep(0.02)
+                for name, proc in procs.items():
+                    rc = proc.poll()
+                    if rc is None:
+                        continue
+                    if name == finisher and rc == 0:
+                        return RunResult(output, run_id, dom, time.monotonic() - start)
+                    raise RunError(f"node process '{name}' exited with code {rc} before the run completed:\n"
+                                   f"{_tail(logs[name])}")
+                if time.monotonic() - start > limit:
+                    raise RunError(f"run did not complete within {limit:.0f} s (is a node stuck?)")
+        finally:
+            _stop(procs)

@@ -1,0 +1,125 @@
+"""Recorder node: writes the loop's topics to one MCAP file the way rosbag2 does.
+
+Messages are written as received (raw CDR), schemas are ros2msg with dependencies, channels
+carry offered_qos_profiles. A Metadata record 'rsw_run' makes the file self-describing; on
+finish a second one, 'rsw_result', says how many steps were recorded and whether the run
+completed. Chunks are flushed to disk periodically so a killed run stays readable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from typing import IO
+
+from mcap.writer import CompressionType, Writer
+from rsw_msgs.msg import AttackEvent, ControlInput, PlantState
+
+from rsw_bringup.schemas import schema_text
+from rsw_graph import topics
+from rsw_graph.base import LoopNode
+
+MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
+               "rsw_msgs/msg/AttackEvent": AttackEvent}
+CHUNK_BYTES = 256 * 1024
+FLUSH_PERIOD_S = 0.5
+
+
+def run_metadata(node: LoopNode) -> dict[str, str]:
+    sc = node.scenario
+    return {
+        "scenario": sc.to_yaml(),
+        "name": sc.name,
+        "A": json.dumps(sc.A.tolist()),
+        "B": json.dumps(sc.B.tolist()),
+        "K": json.dumps(sc.K.tolist()),
+        "x0": json.dumps(sc.x0.tolist()),
+        "seed": json.dumps(sc.seed),
+        "steps": json.dumps(sc.steps),
+        "law": json.dumps(sc.switching.law),
+        "run_id": json.dumps(node.run_id),
+        "run_index": json.dumps(node.run_index),
+    }
+
+
+class RecorderNode(LoopNode):
+    """Records every step; calls on_complete once all N steps of every topic are in."""
+
+    def __init__(self, on_complete: Callable[[], None] | None = None) -> None:
+        super().__init__("rsw_recorder")
+        self.declare_parameter("output", "")
+        path = str(self.get_parameter("output").value)
+        if not path:
+            raise SystemExit("rsw_recorder: parameter 'output' is required")
+        self.path = path
+        self._on_complete = on_complete
+        n = self.scenario.steps
+        # x(N) is published too; every other topic has exactly one message per step.
+        self.expected = {topics.STATE: n + 1, topics.MEASUREMENT: n, topics.CONTROL: n, topics.EVENTS: n}
+        self.counts = dict.fromkeys(self.expected, 0)
+        self.closed = False
+        self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="rsw recorder")
+        self._writer.add_metadata("rsw_run", run_metadata(self))
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        for topic, type_name in topics.RECORDED.items():
+            sid = self._schema_id(type_name)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=sid,
+                metadata={"offered_qos_profiles": topics.qos_yaml(topics.DATA_QOS)})
+            sub = self.create_subscription(MSG_CLASSES[type_name], topic, self._callback(topic),
+                                           topics.DATA_QOS, raw=True)
+            self.expect_publishers(sub, 1)
+        self.create_timer(FLUSH_PERIOD_S, self._flush)
+
+    def _schema_id(self, type_name: str) -> int:
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding="ros2msg", data=schema_text(type_name).encode())
+        return self._schemas[type_name]
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        channel = self._channels[topic]
+
+        def on_message(data: bytes) -> None:
+            if self.closed:
+                return
+            now = time.time_ns()
+            seq = self.counts[topic]
+            self._writer.add_message(channel, log_time=now, data=data, publish_time=now, sequence=seq)
+            self.counts[topic] = seq + 1
+            if self.complete():
+                self.close()
+
+        return on_message
+
+    def complete(self) -> bool:
+        return all(self.counts[t] >= n for t, n in self.expected.items())
+
+    def _flush(self) -> None:
+        if not self.closed:
+            self._file.flush()
+
+    def close(self) -> None:
+        """Finalize the file (summary, footer); safe to call more than once."""
+        if self.closed:
+            return
+        self.closed = True
+        complete = self.complete()
+        steps_recorded = min(self.counts[topics.CONTROL], self.counts[topics.EVENTS], self.counts[topics.MEASUREMENT])
+        self._writer.add_metadata("rsw_result", {
+            "complete": json.dumps(complete),
+            "steps_recorded": json.dumps(steps_recorded),
+            "counts": json.dumps(self.counts),
+        })
+        self._writer.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        self.get_logger().info(f"wrote {self.path} ({steps_recorded} steps, complete={complete})")
+        if complete and self._on_complete is not None:
+            self._on_complete()

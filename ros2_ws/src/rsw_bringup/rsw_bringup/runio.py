@@ -1,0 +1,114 @@
+"""Read a recorded run back into arrays (rclpy's own CDR deserializer, not the test readers).
+
+A file without its summary (writer killed) is read with the non-seeking reader up to its
+last complete chunk and reported as truncated.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from rclpy.serialization import deserialize_message
+
+from rsw_bringup.recorder import MSG_CLASSES
+from rsw_graph import topics
+
+
+@dataclass
+class RecordedRun:
+    path: Path
+    metadata: dict[str, dict[str, str]]
+    messages: dict[str, list[object]] = field(default_factory=dict)
+    truncated: bool = False
+
+    @property
+    def info(self) -> dict[str, str]:
+        return self.metadata.get("rsw_run", {})
+
+    @property
+    def result(self) -> dict[str, str]:
+        return self.metadata.get("rsw_result", {})
+
+    @property
+    def planned_steps(self) -> int:
+        return int(json.loads(self.info.get("steps", "0")))
+
+    def steps(self) -> int:
+        return len(self.messages.get(topics.CONTROL, []))
+
+    def complete(self) -> bool:
+        return (not self.truncated and json.loads(self.result.get("complete", "false"))
+                and self.steps() == self.planned_steps)
+
+    def states(self) -> np.ndarray:
+        return np.array([m.x for m in self.messages.get(topics.STATE, [])])  # type: ignore[attr-defined]
+
+    def counts(self) -> dict[str, int]:
+        return {t: len(v) for t, v in self.messages.items()}
+
+
+def read_run(path: str | Path) -> RecordedRun:
+    p = Path(path)
+    classes = {t: MSG_CLASSES[n] for t, n in topics.RECORDED.items()}
+    run = RecordedRun(path=p, metadata={}, messages={t: [] for t in topics.RECORDED})
+    with open(p, "rb") as f:
+        try:
+            reader = make_reader(f)
+            for rec in reader.iter_metadata():
+                run.metadata[rec.name] = dict(rec.metadata)
+            items = reader.iter_messages(log_time_order=False)
+            for _schema, channel, message in items:
+                if channel.topic in classes:
+                    run.messages[channel.topic].append(deserialize_message(message.data, classes[channel.topic]))
+            return run
+        except (McapError, ValueError, EOFError, AssertionError):
+            pass
+    # No summary/footer: stream through the chunks that made it to disk.
+    run = RecordedRun(path=p, metadata={}, messages={t: [] for t in topics.RECORDED}, truncated=True)
+    with open(p, "rb") as f:
+        try:
+            from mcap.records import Metadata
+
+            reader2 = NonSeekingReader(f)
+            for _schema, channel, message in reader2.iter_messages(log_time_order=False):
+                if channel.topic in classes:
+                    run.messages[channel.topic].append(deserialize_message(message.data, classes[channel.topic]))
+        except (McapError, ValueError, EOFError, AssertionError):
+            pass
+    with open(p, "rb") as f:
+        try:
+            from mcap.stream_reader import StreamReader
+
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Metadata):
+                    run.metadata[rec.name] = dict(rec.metadata)
+        except (McapError, ValueError, EOFError, AssertionError):
+            pass
+    for msgs in run.messages.values():
+        msgs.sort(key=lambda m: m.k)  # type: ignore[attr-defined]
+    return run
+
+
+def summary(run: RecordedRun) -> dict[str, object]:
+    ev = run.messages[topics.EVENTS]
+    states = run.states()
+    final = float(np.linalg.norm(states[-1])) if len(states) else float("nan")
+    return {
+        "file": str(run.path),
+        "scenario": run.info.get("name", "?"),
+        "seed": json.loads(run.info.get("seed", "null")),
+        "steps": run.steps(),
+        "planned_steps": run.planned_steps,
+        "deception_steps": sum(1 for e in ev if e.deception and not e.dos),  # type: ignore[attr-defined]
+        "deception_attempts": sum(1 for e in ev if e.deception),  # type: ignore[attr-defined]
+        "dos_steps": sum(1 for e in ev if e.dos),  # type: ignore[attr-defined]
+        "final_norm": final,
+        "complete": run.complete(),
+        "truncated": run.truncated,
+        "topics": run.counts(),
+    }

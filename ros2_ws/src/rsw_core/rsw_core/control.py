@@ -1,0 +1,22 @@
+"""The controller of eq. (3): u(k) = K_{sigma_bar(k)} xbar(k), holding xbar and sigma_bar under DoS."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rsw_core.linalg import Array, matvec
+
+IntArray = np.ndarray
+
+
+def hold(delivered: np.ndarray, measured: Array, measured_mode: IntArray, xbar_prev: Array,
+         sbar_prev: IntArray) -> tuple[Array, IntArray]:
+    """xbar(k), sigma_bar(k): the packet's content when it arrived, else what was held."""
+    xbar = np.where(np.asarray(delivered)[..., None], measured, xbar_prev)
+    sbar = np.where(delivered, measured_mode, sbar_prev)
+    return xbar, sbar
+
+
+def feedback(K: Array, sbar: IntArray, xbar: Array) -> Array:
+    """u = K_{sbar} xbar with 1-based modes; K is (m, n_u, n_x)."""
+    return matvec(K[np.asarray(sbar) - 1], xbar)

@@ -1,0 +1,12 @@
+"""The switched linear plant x(k+1) = A_sigma x + B_sigma u."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rsw_core.linalg import Array, matvec
+
+
+def step(A: Array, B: Array, sigma: np.ndarray, x: Array, u: Array) -> Array:
+    idx = np.asarray(sigma) - 1
+    return matvec(A[idx], x) + matvec(B[idx], u)

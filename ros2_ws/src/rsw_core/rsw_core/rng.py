@@ -1,0 +1,21 @@
+"""Seeded random streams: one seed fixes every draw of a run.
+
+Each (seed, run index, purpose) gets its own stream, so adding a consumer of randomness
+in one place never shifts the draws of another, and run r of a Monte Carlo batch is the
+same run whether it is simulated alone, in a batch, or through the node graph.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+
+class Stream(IntEnum):
+    ATTACK = 1
+    SWITCHING = 2
+
+
+def stream(seed: int, run_index: int, purpose: Stream) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, run_index, int(purpose)])))

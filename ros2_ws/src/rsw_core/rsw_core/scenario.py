@@ -1,0 +1,360 @@
+"""Scenario files: parse, validate and resolve a run's full description.
+
+A scenario is YAML. Every field is checked here, once, with a message that names the field,
+says what was wrong and what is allowed; nodes and tools only ever see a valid Scenario.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rsw_core.linalg import Array
+
+DECEPTION_GENERATORS = ("ball", "sphere", "worst_case", "constant")
+BOUND_FORMS = ("gamma", "gamma_squared")
+SWITCHING_KINDS = ("periodic", "random")
+LAWS = ("time",)
+MAX_STEPS = 10_000_000
+
+
+class ScenarioError(ValueError):
+    """A scenario field is wrong; ``field`` is its dotted path."""
+
+    def __init__(self, field_path: str, message: str) -> None:
+        super().__init__(f"scenario field '{field_path}': {message}")
+        self.field = field_path
+
+
+@dataclass(frozen=True)
+class AttackSpec:
+    alpha_bar: float
+    beta_bar: float
+    gamma: float
+    dependent: bool = False
+    generator: str = "ball"
+    constant: tuple[float, ...] | None = None
+    # The paper prints ||x_a|| <= gamma^2 but its proofs use x_a^T x_a <= gamma^2, i.e.
+    # ||x_a|| <= gamma; "gamma" is the default, "gamma_squared" reproduces the print.
+    bound_form: str = "gamma"
+
+    @property
+    def bound(self) -> float:
+        return self.gamma if self.bound_form == "gamma" else self.gamma**2
+
+
+@dataclass(frozen=True)
+class SwitchingSpec:
+    law: str = "time"
+    kind: str = "periodic"
+    dwell: int = 10
+    dwell_max: int | None = None
+    initial_mode: int = 1
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    rho_s: float | None = None
+    rho_u: float | None = None
+    mu: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    A: Array  # (m, n_x, n_x)
+    B: Array  # (m, n_x, n_u)
+    K: Array  # (m, n_u, n_x)
+    x0: Array  # (n_x,)
+    xbar0: Array  # (n_x,): what the controller holds before its first packet
+    attack: AttackSpec
+    switching: SwitchingSpec
+    steps: int
+    seed: int
+    sample_time: float = 1.0
+    description: str = ""
+    design: DesignSpec = field(default_factory=DesignSpec)
+    stated: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
+    def n_x(self) -> int:
+        return int(self.A.shape[1])
+
+    @property
+    def n_u(self) -> int:
+        return int(self.B.shape[2])
+
+    def with_overrides(self, steps: int | None = None, seed: int | None = None) -> Scenario:
+        data = self.to_dict()
+        if steps is not None:
+            data["steps"] = steps
+        if seed is not None:
+            data["seed"] = seed
+        return from_dict(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        attack: dict[str, Any] = {
+            "alpha_bar": self.attack.alpha_bar,
+            "beta_bar": self.attack.beta_bar,
+            "gamma": self.attack.gamma,
+            "dependent": self.attack.dependent,
+            "generator": self.attack.generator,
+            "bound_form": self.attack.bound_form,
+        }
+        if self.attack.constant is not None:
+            attack["constant"] = list(self.attack.constant)
+        switching: dict[str, Any] = {
+            "law": self.switching.law,
+            "kind": self.switching.kind,
+            "dwell": self.switching.dwell,
+            "initial_mode": self.switching.initial_mode,
+        }
+        if self.switching.dwell_max is not None:
+            switching["dwell_max"] = self.switching.dwell_max
+        out: dict[str, Any] = {
+            "name": self.name,
+            "description": self.description,
+            "sample_time": self.sample_time,
+            "system": {"A": self.A.tolist(), "B": self.B.tolist()},
+            "controller": {"K": self.K.tolist(), "xbar0": self.xbar0.tolist()},
+            "attack": attack,
+            "switching": switching,
+            "x0": self.x0.tolist(),
+            "steps": self.steps,
+            "seed": self.seed,
+        }
+        design = {k: v for k, v in vars(self.design).items() if v is not None}
+        if design:
+            out["design"] = design
+        if self.stated:
+            out["stated"] = dict(self.stated)
+        return out
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
+
+
+# ---------------------------------------------------------------- field checkers
+
+
+def _keys(data: Any, where: str, allowed: set[str], required: set[str]) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ScenarioError(where or "<top>", f"must be a mapping, got {type(data).__name__}")
+    for key in data:
+        if key not in allowed:
+            hint = ", ".join(sorted(allowed))
+            raise ScenarioError(_join(where, str(key)), f"unknown key; allowed keys here: {hint}")
+    for key in sorted(required):
+        if key not in data:
+            raise ScenarioError(_join(where, key), "is required but missing")
+    return data
+
+
+def _join(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+def _number(value: Any, where: str, lo: float | None = None, hi: float | None = None,
+            lo_open: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(where, f"must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(where, f"must be finite, got {value!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        rng = f"({lo}, {hi if hi is not None else 'inf'}]" if lo_open else f"[{lo}, {hi if hi is not None else 'inf'}]"
+        raise ScenarioError(where, f"must be in {rng}, got {value!r}")
+    if hi is not None and v > hi:
+        raise ScenarioError(where, f"must be in [{lo}, {hi}], got {value!r}")
+    return v
+
+
+def _integer(value: Any, where: str, lo: int, hi: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(where, f"must be an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        raise ScenarioError(where, f"must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {value}")
+    return int(value)
+
+
+def _bool(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(where, f"must be true or false, got {value!r}")
+    return value
+
+
+def _choice(value: Any, where: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ScenarioError(where, f"must be one of {', '.join(allowed)}; got {value!r}")
+    return str(value)
+
+
+def _vector(value: Any, where: str, n: int | None = None) -> Array:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(where, f"must be a non-empty list of numbers, got {value!r}")
+    arr = np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)], dtype=np.float64)
+    if n is not None and arr.shape[0] != n:
+        raise ScenarioError(where, f"must have length n_x = {n}, got {arr.shape[0]}")
+    return arr
+
+
+def _matrix(value: Any, where: str, rows: int | None, cols: int | None) -> Array:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(where, f"must be a non-empty list of rows, got {value!r}")
+    out = []
+    for i, row in enumerate(value):
+        if not isinstance(row, list) or not row:
+            raise ScenarioError(f"{where}[{i}]", f"must be a non-empty list of numbers, got {row!r}")
+        out.append([_number(v, f"{where}[{i}][{j}]") for j, v in enumerate(row)])
+    widths = {len(r) for r in out}
+    if len(widths) != 1:
+        raise ScenarioError(where, f"rows have different lengths {sorted(widths)}")
+    arr = np.array(out, dtype=np.float64)
+    if rows is not None and arr.shape[0] != rows:
+        raise ScenarioError(where, f"must have {rows} rows, got {arr.shape[0]}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ScenarioError(where, f"must have {cols} columns, got {arr.shape[1]}")
+    return arr
+
+
+def _per_mode(value: Any, where: str, m: int | None, rows: int | None, cols: int | None,
+              what: str) -> Array:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(where, f"must be a non-empty list with one {what} per mode")
+    if m is not None and len(value) != m:
+        raise ScenarioError(where, f"must list one {what} per mode ({m} modes, from system.A), got {len(value)}")
+    mats = [_matrix(v, f"{where}[{i}]", rows, cols) for i, v in enumerate(value)]
+    shapes = {a.shape for a in mats}
+    if len(shapes) != 1:
+        raise ScenarioError(where, f"all modes must have the same shape, got {sorted(shapes)}")
+    return np.stack(mats)
+
+
+# ---------------------------------------------------------------- parsing
+
+_TOP = {"name", "description", "sample_time", "system", "controller", "attack", "switching",
+        "x0", "steps", "seed", "design", "stated"}
+_STATED = {"tau_d_star", "epsilon", "psi", "ell"}
+
+
+def from_dict(data: Any) -> Scenario:
+    d = _keys(data, "", _TOP, {"system", "controller", "attack", "x0", "steps"})
+    name = d.get("name", "scenario")
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\ \t\n"):
+        raise ScenarioError("name", f"must be a non-empty string without spaces or slashes, got {name!r}")
+    description = d.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("description", "must be a string")
+
+    sysd = _keys(d["system"], "system", {"A", "B"}, {"A", "B"})
+    A = _per_mode(sysd["A"], "system.A", None, None, None, "n_x x n_x matrix")
+    if A.shape[1] != A.shape[2]:
+        raise ScenarioError("system.A", f"each A_p must be square, got {A.shape[1]}x{A.shape[2]}")
+    m, n_x = A.shape[0], A.shape[1]
+    if m > 255:
+        raise ScenarioError("system.A", "at most 255 modes (modes travel as uint8)")
+    B = _per_mode(sysd["B"], "system.B", m, n_x, None, "n_x x n_u matrix")
+    n_u = B.shape[2]
+
+    ctl = _keys(d["controller"], "controller", {"K", "xbar0"}, {"K"})
+    K = _per_mode(ctl["K"], "controller.K", m, n_u, n_x, "n_u x n_x gain")
+    xbar0 = _vector(ctl["xbar0"], "controller.xbar0", n_x) if "xbar0" in ctl else np.zeros(n_x)
+
+    att = _keys(d["attack"], "attack", {"alpha_bar", "beta_bar", "gamma", "dependent", "generator",
+                                        "constant", "bound_form"}, {"alpha_bar", "beta_bar", "gamma"})
+    alpha = _number(att["alpha_bar"], "attack.alpha_bar", 0.0, 1.0)
+    beta = _number(att["beta_bar"], "attack.beta_bar", 0.0, 1.0)
+    gamma = _number(att["gamma"], "attack.gamma", 0.0)
+    dependent = _bool(att.get("dependent", False), "attack.dependent")
+    if dependent and alpha + beta > 1.0:
+        raise ScenarioError("attack.alpha_bar",
+                            f"dependent attacks need alpha_bar + beta_bar <= 1, got {alpha} + {beta}")
+    generator = _choice(att.get("generator", "ball"), "attack.generator", DECEPTION_GENERATORS)
+    bound_form = _choice(att.get("bound_form", "gamma"), "attack.bound_form", BOUND_FORMS)
+    constant = None
+    if generator == "constant":
+        if "constant" not in att:
+            raise ScenarioError("attack.constant", "is required when attack.generator is 'constant'")
+        cvec = _vector(att["constant"], "attack.constant", n_x)
+        bound = gamma if bound_form == "gamma" else gamma**2
+        if float(np.linalg.norm(cvec)) > bound * (1 + 1e-12):
+            raise ScenarioError("attack.constant", f"norm {np.linalg.norm(cvec):.6g} exceeds the deception bound {bound:.6g}")
+        constant = tuple(float(v) for v in cvec)
+    elif "constant" in att:
+        raise ScenarioError("attack.constant", "is only allowed with attack.generator: constant")
+    attack = AttackSpec(alpha, beta, gamma, dependent, generator, constant, bound_form)
+
+    sw = _keys(d.get("switching", {}), "switching", {"law", "kind", "dwell", "dwell_max", "initial_mode"}, set())
+    law = _choice(sw.get("law", "time"), "switching.law", LAWS)
+    kind = _choice(sw.get("kind", "periodic"), "switching.kind", SWITCHING_KINDS)
+    dwell = _integer(sw.get("dwell", 10), "switching.dwell", 1)
+    dwell_max = None
+    if kind == "random":
+        dwell_max = _integer(sw.get("dwell_max", 2 * dwell), "switching.dwell_max", dwell)
+    elif "dwell_max" in sw:
+        raise ScenarioError("switching.dwell_max", "is only allowed with switching.kind: random")
+    initial_mode = _integer(sw.get("initial_mode", 1), "switching.initial_mode", 1, m)
+    switching = SwitchingSpec(law, kind, dwell, dwell_max, initial_mode)
+
+    x0 = _vector(d["x0"], "x0", n_x)
+    steps = _integer(d["steps"], "steps", 1, MAX_STEPS)
+    seed = _integer(d.get("seed", 0), "seed", 0, 2**63 - 1)
+    sample_time = _number(d.get("sample_time", 1.0), "sample_time", 0.0, lo_open=True)
+
+    des = _keys(d.get("design", {}), "design", {"rho_s", "rho_u", "mu"}, set())
+    design = DesignSpec(
+        rho_s=_number(des["rho_s"], "design.rho_s", 0.0, 1.0, lo_open=True) if "rho_s" in des else None,
+        rho_u=_number(des["rho_u"], "design.rho_u", 0.0, lo_open=True) if "rho_u" in des else None,
+        mu=_number(des["mu"], "design.mu", 1.0) if "mu" in des else None,
+    )
+    st = _keys(d.get("stated", {}), "stated", _STATED, set())
+    stated = {k: _number(v, f"stated.{k}", 0.0) for k, v in st.items()}
+    if "tau_d_star" in stated and dwell < stated["tau_d_star"]:
+        raise ScenarioError("switching.dwell",
+                            f"dwell {dwell} is shorter than the scenario's tau_d* = {stated['tau_d_star']}; "
+                            f"the guarantee needs dwell >= tau_d*")
+    return Scenario(name=name, A=A, B=B, K=K, x0=x0, xbar0=xbar0, attack=attack, switching=switching,
+                    steps=steps, seed=seed, sample_time=sample_time, description=description,
+                    design=design, stated=stated)
+
+
+def builtin_names() -> list[str]:
+    root = resources.files("rsw_core") / "builtin"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
+
+
+def load(spec: str) -> Scenario:
+    """Load a built-in scenario by name, or a YAML file by path."""
+    if spec in builtin_names():
+        text = (resources.files("rsw_core") / "builtin" / f"{spec}.yaml").read_text()
+        return from_text(text, source=f"built-in '{spec}'")
+    path = Path(spec)
+    if not path.exists():
+        raise ScenarioError("<file>", f"'{spec}' is neither a built-in scenario "
+                                      f"({', '.join(builtin_names())}) nor an existing file")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("<file>", f"cannot read '{spec}': {exc}") from None
+    return from_text(text, source=str(path))
+
+
+def from_text(text: str, source: str = "<text>") -> Scenario:
+    if not text.strip():
+        raise ScenarioError("<file>", f"{source} is empty")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError("<file>", f"{source} is not valid YAML: {exc}") from None
+    return from_dict(copy.deepcopy(data))

@@ -1,0 +1,72 @@
+"""Plant node: steps x(k+1) = A_sigma x + B_sigma u in lockstep, sigma decided here."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from rsw_msgs.msg import ControlInput, PlantState
+from std_msgs.msg import String
+
+from rsw_core import plant, switching
+from rsw_graph import topics
+from rsw_graph.base import LoopNode, stamp
+
+
+class PlantNode(LoopNode):
+    """Publishes x(k) and sigma(k); advances to k+1 only when u(k) has arrived."""
+
+    def __init__(self) -> None:
+        super().__init__("rsw_plant")
+        sc = self.scenario
+        self.sigma = switching.time_schedule(sc.switching, sc.n_modes, sc.steps, sc.seed, self.run_index)
+        self.k = 0
+        self.x = sc.x0.copy()
+        self.rejected = 0
+        self.finished = False
+        self._pub = self.create_publisher(PlantState, topics.STATE, topics.DATA_QOS)
+        self._sub = self.create_subscription(ControlInput, topics.CONTROL, self._on_control, topics.DATA_QOS)
+        self.expect_subscribers(self._pub, 1, by_recorder=True)
+        self.expect_publishers(self._sub, 1)
+        self._peers = {"rsw_attacker", "rsw_controller"} | ({"rsw_recorder"} if self.record else set())
+        self._seen: set[str] = set()
+        self.create_subscription(String, topics.READY, lambda m: self._seen.add(m.data), topics.READY_QOS)
+        self._started = False
+        self.on_finished: Callable[[], None] | None = None
+
+    def gate_open(self) -> bool:
+        return self._peers <= self._seen
+
+    def on_start(self) -> None:
+        if not self._started:
+            self._started = True
+            self.get_logger().info(f"all endpoints matched; starting {self.scenario.steps} lockstep steps")
+            self._publish()
+
+    def _publish(self) -> None:
+        msg = PlantState()
+        stamp(msg.header, self.k, self.dt_ns)
+        msg.k = self.k
+        msg.x = self.x.tolist()
+        msg.mode = int(self.sigma[self.k])
+        msg.strategy = 1
+        self._pub.publish(msg)
+
+    def _on_control(self, msg: ControlInput) -> None:
+        if self.finished:
+            return
+        u = np.asarray(msg.u, dtype=np.float64)
+        if msg.k != self.k or u.shape != (self.scenario.n_u,) or not all(map(math.isfinite, msg.u)):
+            self.rejected += 1
+            self.get_logger().warning(f"rejected control for k={msg.k} (expected k={self.k}, n_u={self.scenario.n_u})")
+            return
+        sc = self.scenario
+        self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u)
+        self.k += 1
+        self._publish()
+        if self.k >= sc.steps:
+            self.finished = True
+            self.get_logger().info(f"ran {sc.steps} steps; final ||x|| = {float(np.linalg.norm(self.x)):.6g}")
+            if self.on_finished is not None:
+                self.on_finished()

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Idempotent set-up: venv + pinned wheels, fix the wheels' CMake exports, build the workspace
+# when its sources changed. Safe to run before every command; each step is skipped when done.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+venv="$root/.venv"
+py="${PYTHON:-python3}"
+
+if [ ! -x "$venv/bin/python" ]; then
+  echo "[bootstrap] creating virtual environment in .venv"
+  "$py" -m venv "$venv"
+fi
+
+req_hash="$(cat requirements.txt constraints.txt | sha256sum | cut -c1-16)"
+if [ "$(cat "$venv/.rsw-req" 2>/dev/null || true)" != "$req_hash" ]; then
+  echo "[bootstrap] installing pinned requirements (about a minute on a fresh machine)"
+  "$venv/bin/python" -m pip install -q --upgrade pip
+  "$venv/bin/python" -m pip install -q -r requirements.txt -c constraints.txt
+  echo "$req_hash" > "$venv/.rsw-req"
+  rm -f "$venv/.rsw-cmake-fixed"
+fi
+
+# The wheels' exported CMake files name the wheel-build machine's Python and numpy include
+# directories; point them at this interpreter's, or CMake stops with "non-existent path".
+if [ ! -f "$venv/.rsw-cmake-fixed" ]; then
+  inc="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+  npinc="$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')"
+  grep -rlE '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null | while read -r f; do
+    sed -i \
+      -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#${npinc}#g" \
+      -e "s#/opt/python/cp311-cp311/include/python3.11#${inc}#g" "$f"
+  done
+  touch "$venv/.rsw-cmake-fixed"
+fi
+
+src_hash="$(find ros2_ws/src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' -o -name 'resource' -o -path '*/resource/*' \) -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-16)"
+if [ ! -f ros2_ws/install/setup.bash ] || [ "$(cat ros2_ws/.rsw-build 2>/dev/null || true)" != "$src_hash" ]; then
+  echo "[bootstrap] building the colcon workspace"
+  (
+    cd ros2_ws
+    mkdir -p log
+    # shellcheck disable=SC1091
+    source "$venv/bin/activate"
+    export AMENT_PREFIX_PATH="$VIRTUAL_ENV" CMAKE_PREFIX_PATH="$VIRTUAL_ENV"
+    colcon --log-base log build --event-handlers console_direct- --cmake-args -DBUILD_TESTING=OFF \
+      > log/rsw-build.log 2>&1 || { mkdir -p log; cat log/rsw-build.log 2>/dev/null | tail -40; echo "[bootstrap] colcon build failed (ros2_ws/log/rsw-build.log)" >&2; exit 1; }
+  )
+  echo "$src_hash" > ros2_ws/.rsw-build
+fi
