@@ -8,11 +8,11 @@ and keeps one message per step on one topic, so there is no cross-topic ordering
 from __future__ import annotations
 
 import numpy as np
-from rsw_msgs.msg import AttackEvent, PlantState
 
 from rsw_core import attacks
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
+from rsw_msgs.msg import AttackEvent, PlantState
 
 
 class AttackerNode(LoopNode):

@@ -72,7 +72,8 @@ def ros_env(domain_id: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(get_package_share_directory("rsw_bringup")) / "config" / "fastdds.xml")
+    share = Path(get_package_share_directory("rsw_bringup"))
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(share / "config" / "fastdds.xml")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env
 

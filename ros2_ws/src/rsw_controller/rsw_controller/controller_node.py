@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from rsw_msgs.msg import ControlInput, PlantState
 
 from rsw_core import control
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
+from rsw_msgs.msg import ControlInput, PlantState
 
 
 class ControllerNode(LoopNode):

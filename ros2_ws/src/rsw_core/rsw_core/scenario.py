@@ -289,7 +289,8 @@ def from_dict(data: Any) -> Scenario:
         cvec = _vector(att["constant"], "attack.constant", n_x)
         bound = gamma if bound_form == "gamma" else gamma**2
         if float(np.linalg.norm(cvec)) > bound * (1 + 1e-12):
-            raise ScenarioError("attack.constant", f"norm {np.linalg.norm(cvec):.6g} exceeds the deception bound {bound:.6g}")
+            raise ScenarioError("attack.constant",
+                                f"norm {np.linalg.norm(cvec):.6g} exceeds the deception bound {bound:.6g}")
         constant = tuple(float(v) for v in cvec)
     elif "constant" in att:
         raise ScenarioError("attack.constant", "is only allowed with attack.generator: constant")

@@ -6,12 +6,12 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from rsw_msgs.msg import ControlInput, PlantState
 from std_msgs.msg import String
 
 from rsw_core import plant, switching
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
+from rsw_msgs.msg import ControlInput, PlantState
 
 
 class PlantNode(LoopNode):

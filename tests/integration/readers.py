@@ -1,0 +1,50 @@
+"""Decode recorded runs with the two independent readers (rosbags, mcap-ros2-support)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+FIELDS = {
+    "/rsw/plant/state": ("k", "x", "mode", "strategy"),
+    "/rsw/controller/measurement": ("k", "x", "mode", "strategy"),
+    "/rsw/plant/control": ("k", "u", "controller_mode", "held"),
+    "/rsw/attacker/events": ("k", "deception", "dos", "x_a"),
+}
+
+
+def _plain(msg: Any, topic: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in FIELDS[topic]:
+        v = getattr(msg, f)
+        out[f] = [float(e) for e in v] if isinstance(v, (list, tuple, np.ndarray)) else v
+        if isinstance(out[f], (bool, np.bool_)):
+            out[f] = bool(out[f])
+        elif isinstance(out[f], (int, np.integer)):
+            out[f] = int(out[f])
+    out["stamp"] = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+    return out
+
+
+def read_rosbags(path: Path) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list[dict[str, Any]]] = {t: [] for t in FIELDS}
+    with AnyReader([path]) as reader:
+        for conn, _t, raw in reader.messages():
+            out[conn.topic].append(_plain(reader.deserialize(raw, conn.msgtype), conn.topic))
+    return out
+
+
+def read_mcap_ros2(path: Path) -> tuple[dict[str, list[dict[str, Any]]], dict[str, dict[str, str]], Any]:
+    out: dict[str, list[dict[str, Any]]] = {t: [] for t in FIELDS}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _s, channel, _m, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out[channel.topic].append(_plain(decoded, channel.topic))
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        summary = reader.get_summary()
+    return out, meta, summary
