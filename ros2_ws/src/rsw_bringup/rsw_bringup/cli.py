@@ -13,6 +13,10 @@ from rsw_core import scenario as scn
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 
+class UsageError(ValueError):
+    """A command-line option is wrong (exit 2)."""
+
+
 def _root() -> Path:
     import os
 
@@ -37,9 +41,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = _load(args.scenario, args.steps, args.seed)
     out = Path(args.out) if args.out else _default_out(sc)
     if out.suffix != ".mcap":
-        raise scn.ScenarioError("--out", f"must name a .mcap file, got '{out}'")
+        raise UsageError(f"--out must name a .mcap file, got '{out}'")
     if out.exists() and not args.force:
-        raise scn.ScenarioError("--out", f"'{out}' exists; pass --force to overwrite it")
+        raise UsageError(f"--out '{out}' exists; pass --force to overwrite it")
     out.parent.mkdir(parents=True, exist_ok=True)
     layout = "in-process" if args.in_process else "processes"
     try:
@@ -66,7 +70,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     sc = _load(args.scenario, args.steps, args.seed)
     if args.runs < 1:
-        raise scn.ScenarioError("--runs", f"must be >= 1, got {args.runs}")
+        raise UsageError(f"--runs must be >= 1, got {args.runs}")
     tr = simulate(sc, runs=args.runs)
     out = {"scenario": sc.name, "seed": sc.seed, "runs": args.runs, "steps": sc.steps,
            "ms_x": tr.ms_x.tolist(), "chi": tr.chi.tolist()}
@@ -134,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except scn.ScenarioError as exc:
+    except (scn.ScenarioError, UsageError) as exc:
         print(f"rsw {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

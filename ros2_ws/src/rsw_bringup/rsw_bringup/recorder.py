@@ -15,11 +15,11 @@ from collections.abc import Callable
 from typing import IO
 
 from mcap.writer import CompressionType, Writer
-from rsw_msgs.msg import AttackEvent, ControlInput, PlantState
 
 from rsw_bringup.schemas import schema_text
 from rsw_graph import topics
 from rsw_graph.base import LoopNode
+from rsw_msgs.msg import AttackEvent, ControlInput, PlantState
 
 MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
                "rsw_msgs/msg/AttackEvent": AttackEvent}
