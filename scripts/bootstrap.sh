@@ -15,8 +15,13 @@ fi
 req_hash="$(cat requirements.txt constraints.txt | sha256sum | cut -c1-16)"
 if [ "$(cat "$venv/.rsw-req" 2>/dev/null || true)" != "$req_hash" ]; then
   echo "[bootstrap] installing pinned requirements (about a minute on a fresh machine)"
-  "$venv/bin/python" -m pip install -q --upgrade pip
-  "$venv/bin/python" -m pip install -q -r requirements.txt -c constraints.txt
+  log="$venv/rsw-pip.log"
+  if ! { "$venv/bin/python" -m pip install -q --upgrade pip && \
+         "$venv/bin/python" -m pip install -q -r requirements.txt -c constraints.txt; } > "$log" 2>&1; then
+    tail -30 "$log" >&2
+    echo "[bootstrap] pip install failed (full log: $log)" >&2
+    exit 1
+  fi
   echo "$req_hash" > "$venv/.rsw-req"
   rm -f "$venv/.rsw-cmake-fixed"
 fi

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-
 from conftest import rsw
+
 from integration.readers import read_mcap_ros2, read_rosbags
 from rsw_core import scenario
 from rsw_core.simulate import simulate

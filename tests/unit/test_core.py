@@ -65,7 +65,7 @@ def test_example_data_is_the_papers() -> None:
     (lambda d: d["switching"].update(dwell=3), "switching.dwell"),
     (lambda d: d["switching"].update(initial_mode=3), "switching.initial_mode"),
 ])
-def test_invalid_scenarios_name_the_field(mutate, field: str) -> None:  # noqa: ANN001
+def test_invalid_scenarios_name_the_field(mutate, field: str) -> None:
     data = scenario.load("example1").to_dict()
     mutate(data)
     with pytest.raises(scenario.ScenarioError) as err:
@@ -73,7 +73,7 @@ def test_invalid_scenarios_name_the_field(mutate, field: str) -> None:  # noqa: 
     assert err.value.field == field, str(err.value)
 
 
-def test_unknown_builtin_and_bad_yaml(tmp_path) -> None:  # noqa: ANN001
+def test_unknown_builtin_and_bad_yaml(tmp_path) -> None:
     with pytest.raises(scenario.ScenarioError, match="neither a built-in"):
         scenario.load("example9")
     bad = tmp_path / "bad.yaml"
