@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -134,8 +135,8 @@ def test_attack_free_run_is_the_closed_loop(runs: dict[str, Path]) -> None:
 
 def test_same_seed_gives_identical_contents(runs: dict[str, Path]) -> None:
     a, b, c = (read_mcap_ros2(runs[k])[0] for k in ("a", "b", "inproc"))
+    key = itemgetter("k")
     for topic in a:
-        key = (lambda m: m["k"])
         assert sorted(a[topic], key=key) == sorted(b[topic], key=key) == sorted(c[topic], key=key), topic
 
 
