@@ -28,6 +28,7 @@ def _plain(msg: Any, topic: str) -> dict[str, Any]:
         elif isinstance(out[f], (int, np.integer)):
             out[f] = int(out[f])
     out["stamp"] = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+    out["frame_id"] = str(msg.header.frame_id)
     return out
 
 
@@ -35,7 +36,8 @@ def read_rosbags(path: Path) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = {t: [] for t in FIELDS}
     with AnyReader([path]) as reader:
         for conn, _t, raw in reader.messages():
-            out[conn.topic].append(_plain(reader.deserialize(raw, conn.msgtype), conn.topic))
+            if conn.topic in FIELDS:
+                out[conn.topic].append(_plain(reader.deserialize(raw, conn.msgtype), conn.topic))
     return out
 
 
@@ -44,7 +46,8 @@ def read_mcap_ros2(path: Path) -> tuple[dict[str, list[dict[str, Any]]], dict[st
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _s, channel, _m, decoded in reader.iter_decoded_messages(log_time_order=False):
-            out[channel.topic].append(_plain(decoded, channel.topic))
+            if channel.topic in FIELDS:
+                out[channel.topic].append(_plain(decoded, channel.topic))
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         summary = reader.get_summary()
     return out, meta, summary

@@ -49,7 +49,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def arrays(msgs: dict[str, list[dict[str, Any]]]) -> dict[str, np.ndarray]:
-    st, ctl, ev = msgs["/rsw/plant/state"], msgs["/rsw/plant/control"], msgs["/rsw/attacker/events"]
+    """The loop's own messages (frame_id 'rsw'), as arrays in step order."""
+    own = {t: [m for m in v if m["frame_id"] == "rsw"] for t, v in msgs.items()}
+    st, ctl, ev = own["/rsw/plant/state"], own["/rsw/plant/control"], own["/rsw/attacker/events"]
     return {
         "x": np.array([m["x"] for m in sorted(st, key=lambda m: m["k"])]),
         "sigma": np.array([m["mode"] for m in sorted(st, key=lambda m: m["k"])]),
@@ -90,7 +92,7 @@ def test_message_counts_are_exact(runs: dict[str, Path]) -> None:
             assert m["x"] == [] and m["mode"] == 0, "a lost slot must carry no data"
         else:
             assert len(m["x"]) == 2
-    counts = {ch.topic: summary.statistics.channel_message_counts[cid] for cid, ch in summary.channels.items()}
+    counts = {ch.topic: summary.statistics.channel_message_counts.get(cid, 0) for cid, ch in summary.channels.items()}
     assert counts["/rsw/plant/state"] == STEPS + 1
 
 

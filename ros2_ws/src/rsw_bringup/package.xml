@@ -7,6 +7,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rsw_msgs</exec_depend>
   <exec_depend>rsw_core</exec_depend>
   <exec_depend>rsw_graph</exec_depend>

@@ -20,6 +20,7 @@ class AttackerNode(LoopNode):
         super().__init__("rsw_attacker")
         sc = self.scenario
         self.draws = attacks.draw(sc.seed, self.run_index, sc.steps, sc.n_x)
+        self.next_k = 0
         self._meas = self.create_publisher(PlantState, topics.MEASUREMENT, topics.DATA_QOS)
         self._events = self.create_publisher(AttackEvent, topics.EVENTS, topics.DATA_QOS)
         self._sub = self.create_subscription(PlantState, topics.STATE, self._on_state, topics.DATA_QOS)
@@ -30,8 +31,13 @@ class AttackerNode(LoopNode):
     def _on_state(self, msg: PlantState) -> None:
         k = msg.k
         sc = self.scenario
-        if k >= sc.steps:  # the final state x(N) needs no packet
+        if k == sc.steps and self.next_k == sc.steps:  # the final state x(N) needs no packet
             return
+        if k != self.next_k or len(msg.x) != sc.n_x or not np.all(np.isfinite(msg.x)):
+            self.reject(topics.STATE, int(k), f"state for k={k} with {len(msg.x)} entries is not step "
+                        f"{self.next_k}'s finite n_x = {sc.n_x} state")
+            return
+        self.next_k += 1
         x = np.asarray(msg.x, dtype=np.float64)
         ch = attacks.channel(sc.attack, x, *self.draws.at(k))
         ev = AttackEvent()

@@ -46,10 +46,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(f"--out '{out}' exists; pass --force to overwrite it")
     out.parent.mkdir(parents=True, exist_ok=True)
     layout = "in-process" if args.in_process else "processes"
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise UsageError(f"--domain-id must be in 0..232, got {args.domain_id}")
     try:
-        res = launcher.run(sc, out, layout=layout, domain_id=args.domain_id, timeout_s=args.timeout)
+        with launcher.interruptible():
+            res = launcher.run(sc, out, layout=layout, domain_id=args.domain_id, timeout_s=args.timeout,
+                               discovery=args.discovery)
+    except launcher.Interrupted as exc:
+        print(f"rsw run: {exc}; {_partial(out)}", file=sys.stderr)
+        return 128 + exc.signum
     except launcher.RunError as exc:
-        print(f"rsw run: failed: {exc}", file=sys.stderr)
+        print(f"rsw run: failed: {exc}\n{_partial(out)}", file=sys.stderr)
         return EXIT_FAIL
     s = runio.summary(runio.read_run(out))
     s.update(run_id=res.run_id, domain_id=res.domain_id, seconds=round(res.seconds, 3))
@@ -63,6 +70,17 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"({s['deception_attempts']} attempted), {s['dos_steps']} DoS steps")
         print(f"  final ||x||: {s['final_norm']:.6g}")
     return EXIT_OK if s["complete"] else EXIT_FAIL
+
+
+def _partial(out: Path) -> str:
+    """What a failed or interrupted run left behind."""
+    from rsw_bringup import runio
+
+    if not out.exists():
+        return "no file was written"
+    run = runio.read_run(out)
+    state = "truncated (no summary)" if run.truncated else "finalized, marked incomplete"
+    return f"{out}: {run.steps()} of {run.planned_steps} steps recorded, {state}"
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -111,6 +129,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 101..232)")
     r.add_argument("--timeout", type=float, help="seconds before the run is declared stuck")
+    r.add_argument("--discovery", choices=["localhost", "subnet"], default="localhost",
+                   help="DDS discovery range (default localhost; subnet opens the run to the network)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     r.set_defaults(func=cmd_run)
 

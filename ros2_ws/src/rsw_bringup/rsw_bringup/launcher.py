@@ -38,6 +38,29 @@ class RunError(RuntimeError):
     """The run failed; the message says which node and why."""
 
 
+class Interrupted(RunError):
+    """SIGINT or SIGTERM reached the launcher; the nodes were stopped and the file finalized."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """Turn SIGINT/SIGTERM into Interrupted so the run's cleanup always happens."""
+
+    def handler(signum: int, _frame: object) -> None:
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 @dataclass(frozen=True)
 class RunResult:
     output: Path
@@ -67,10 +90,15 @@ def domain_lease(requested: int | None = None) -> Iterator[int]:
     raise RunError(f"no free ROS domain id among {candidates[0]}..{candidates[-1]} (all in use by other rsw runs)")
 
 
-def ros_env(domain_id: int) -> dict[str, str]:
+DISCOVERY = ("localhost", "subnet")
+
+
+def ros_env(domain_id: int, discovery: str = "localhost") -> dict[str, str]:
+    if discovery not in DISCOVERY:
+        raise RunError(f"unknown discovery range {discovery!r}; allowed: {', '.join(DISCOVERY)}")
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery.upper()
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
     share = Path(get_package_share_directory("rsw_bringup"))
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(share / "config" / "fastdds.xml")
@@ -93,6 +121,17 @@ def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, 
 
 
 def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+    # Ignore further signals while the children shut down: a second Ctrl-C must not leave
+    # orphans or an unfinalized file behind.
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        _stop_children(procs, grace_s)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _stop_children(procs: dict[str, subprocess.Popen[bytes]], grace_s: float) -> None:
     for proc in procs.values():
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
@@ -114,7 +153,7 @@ def _tail(path: Path, lines: int = 15) -> str:
 
 
 def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "processes", record: bool = True,
-        domain_id: int | None = None, timeout_s: float | None = None) -> RunResult:
+        domain_id: int | None = None, timeout_s: float | None = None, discovery: str = "localhost") -> RunResult:
     """Run one scenario through the node graph; returns when the recorder has finalized the file.
 
     With record=False no MCAP is written; the run ends when the plant has taken every step.
@@ -133,7 +172,7 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
         scenario_file = work / "scenario.yaml"
         scenario_file.write_text(sc.to_yaml())
         params = _params_file(work, scenario_file, output, run_id, run_index, record)
-        env = ros_env(dom)
+        env = ros_env(dom, discovery)
         env["ROS_LOG_DIR"] = str(work / "ros-log")
         procs: dict[str, subprocess.Popen[bytes]] = {}
         logs: dict[str, Path] = {}
@@ -150,7 +189,7 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
             # The recorder finishes a recorded run; without one, the plant's process does.
             finisher = next(n for n in procs if ("recorder" if record else "plant") in n.split("+"))
             while True:
-                time.sleep(0.02)
+                time.sleep(0.02)  # a dead node is noticed within this period
                 for name, proc in procs.items():
                     rc = proc.poll()
                     if rc is None:

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from typing import IO
 
+from diagnostic_msgs.msg import DiagnosticArray
 from mcap.writer import CompressionType, Writer
 
 from rsw_bringup.schemas import schema_text
@@ -22,9 +23,23 @@ from rsw_graph.base import LoopNode
 from rsw_msgs.msg import AttackEvent, ControlInput, PlantState
 
 MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
-               "rsw_msgs/msg/AttackEvent": AttackEvent}
+               "rsw_msgs/msg/AttackEvent": AttackEvent, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray}
 CHUNK_BYTES = 256 * 1024
 FLUSH_PERIOD_S = 0.5
+
+
+def cdr_step_index(data: bytes) -> int:
+    """The `k` field of a serialized rsw message (Header first, then uint64 k), without decoding.
+
+    CDR: 4-byte encapsulation, stamp (int32 sec, uint32 nanosec), frame_id (uint32 length and
+    bytes), then k aligned to 8 bytes relative to the end of the encapsulation header.
+    """
+    little = data[1] == 1
+    order = "little" if little else "big"
+    strlen = int.from_bytes(data[12:16], order)
+    pos = 16 + strlen
+    pos += (-(pos - 4)) % 8
+    return int.from_bytes(data[pos:pos + 8], order)
 
 
 def run_metadata(node: LoopNode) -> dict[str, str]:
@@ -58,7 +73,10 @@ class RecorderNode(LoopNode):
         n = self.scenario.steps
         # x(N) is published too; every other topic has exactly one message per step.
         self.expected = {topics.STATE: n + 1, topics.MEASUREMENT: n, topics.CONTROL: n, topics.EVENTS: n}
-        self.counts = dict.fromkeys(self.expected, 0)
+        self.counts = dict.fromkeys(topics.RECORDED, 0)
+        # Distinct step indices seen per topic: a rogue publisher's duplicates or out-of-range
+        # steps are recorded but can neither complete a run early nor keep it from completing.
+        self._seen_k: dict[str, set[int]] = {t: set() for t in self.expected}
         self.closed = False
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
@@ -73,7 +91,8 @@ class RecorderNode(LoopNode):
                 metadata={"offered_qos_profiles": topics.qos_yaml(topics.DATA_QOS)})
             sub = self.create_subscription(MSG_CLASSES[type_name], topic, self._callback(topic),
                                            topics.DATA_QOS, raw=True)
-            self.expect_publishers(sub, 1)
+            if topic in topics.PER_STEP:
+                self.expect_publishers(sub, 1)
         self.create_timer(FLUSH_PERIOD_S, self._flush)
 
     def _schema_id(self, type_name: str) -> int:
@@ -92,13 +111,21 @@ class RecorderNode(LoopNode):
             seq = self.counts[topic]
             self._writer.add_message(channel, log_time=now, data=data, publish_time=now, sequence=seq)
             self.counts[topic] = seq + 1
-            if self.complete():
-                self.close()
+            seen = self._seen_k.get(topic)
+            if seen is not None:
+                try:
+                    k = cdr_step_index(data)
+                except (IndexError, ValueError):
+                    return
+                if k < self.expected[topic]:
+                    seen.add(k)
+                    if len(seen) == self.expected[topic] and self.complete():
+                        self.close()
 
         return on_message
 
     def complete(self) -> bool:
-        return all(self.counts[t] >= n for t, n in self.expected.items())
+        return all(len(self._seen_k[t]) == n for t, n in self.expected.items())
 
     def _flush(self) -> None:
         if not self.closed:
@@ -110,7 +137,7 @@ class RecorderNode(LoopNode):
             return
         self.closed = True
         complete = self.complete()
-        steps_recorded = min(self.counts[topics.CONTROL], self.counts[topics.EVENTS], self.counts[topics.MEASUREMENT])
+        steps_recorded = min(len(self._seen_k[t]) for t in (topics.CONTROL, topics.EVENTS, topics.MEASUREMENT))
         self._writer.add_metadata("rsw_result", {
             "complete": json.dumps(complete),
             "steps_recorded": json.dumps(steps_recorded),

@@ -25,6 +25,7 @@ class RecordedRun:
     metadata: dict[str, dict[str, str]]
     messages: dict[str, list[object]] = field(default_factory=dict)
     truncated: bool = False
+    raw_counts: dict[str, int] = field(default_factory=dict)
 
     @property
     def info(self) -> dict[str, str]:
@@ -49,7 +50,8 @@ class RecordedRun:
         return np.array([m.x for m in self.messages.get(topics.STATE, [])])  # type: ignore[attr-defined]
 
     def counts(self) -> dict[str, int]:
-        return {t: len(v) for t, v in self.messages.items()}
+        """Messages per topic as recorded, a rogue publisher's included."""
+        return dict(self.raw_counts)
 
 
 def read_run(path: str | Path) -> RecordedRun:
@@ -65,7 +67,7 @@ def read_run(path: str | Path) -> RecordedRun:
             for _schema, channel, message in items:
                 if channel.topic in classes:
                     run.messages[channel.topic].append(deserialize_message(message.data, classes[channel.topic]))
-            return run
+            return _own(run)
         except (McapError, ValueError, EOFError, AssertionError):
             pass
     # No summary/footer: stream through the chunks that made it to disk.
@@ -89,8 +91,20 @@ def read_run(path: str | Path) -> RecordedRun:
                     run.metadata[rec.name] = dict(rec.metadata)
         except (McapError, ValueError, EOFError, AssertionError):
             pass
-    for msgs in run.messages.values():
-        msgs.sort(key=lambda m: m.k)  # type: ignore[attr-defined]
+    return _own(run)
+
+
+def _own(run: RecordedRun) -> RecordedRun:
+    """Keep the loop's own messages (frame_id), first per step, in step order; count the rest."""
+    run.raw_counts = {t: len(v) for t, v in run.messages.items()}
+    for topic, msgs in run.messages.items():
+        if topic not in topics.PER_STEP:
+            continue
+        by_k: dict[int, object] = {}
+        for m in msgs:
+            if m.header.frame_id == topics.FRAME_ID:  # type: ignore[attr-defined]
+                by_k.setdefault(int(m.k), m)  # type: ignore[attr-defined]
+        run.messages[topic] = [by_k[k] for k in sorted(by_k)]
     return run
 
 

@@ -2,12 +2,29 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from rsw_core import control
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState
+
+
+def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str:
+    """Why a measurement cannot be slot k's packet or lost-slot notice, or '' if it can."""
+    if msg.k != k:
+        return f"step index {msg.k} out of order (expected {k})"
+    if len(msg.x) == 0:
+        return "" if msg.mode == 0 else f"lost-slot notice with mode {msg.mode} (must be 0)"
+    if len(msg.x) != n_x:
+        return f"x has length {len(msg.x)}, expected n_x = {n_x}"
+    if not all(map(math.isfinite, msg.x)):
+        return "x is not finite"
+    if not 1 <= msg.mode <= n_modes:
+        return f"mode {msg.mode} not in 1..{n_modes}"
+    return ""
 
 
 class ControllerNode(LoopNode):
@@ -24,14 +41,13 @@ class ControllerNode(LoopNode):
 
     def _on_measurement(self, msg: PlantState) -> None:
         sc = self.scenario
+        reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes)
+        if reason:
+            # As if nothing had arrived: keep waiting for slot k's packet or notice.
+            self.reject(topics.MEASUREMENT, int(msg.k), reason)
+            return
         delivered = len(msg.x) > 0
-        if msg.k != self.next_k or (delivered and (len(msg.x) != sc.n_x or not 1 <= msg.mode <= sc.n_modes)):
-            self.get_logger().warning(f"rejected measurement for k={msg.k} (expected k={self.next_k})")
-            return
         measured = np.asarray(msg.x, dtype=np.float64) if delivered else self.xbar
-        if delivered and not np.all(np.isfinite(measured)):
-            self.get_logger().warning(f"rejected non-finite measurement for k={msg.k}")
-            return
         self.xbar, self.sbar = control.hold(np.bool_(delivered), measured, np.int64(msg.mode), self.xbar, self.sbar)
         u = control.feedback(sc.K, self.sbar, self.xbar)
         out = ControlInput()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
@@ -23,6 +24,7 @@ GATE_PERIOD_S = 0.005
 def stamp(msg_header: object, k: int, dt_ns: int) -> None:
     """Header stamp = simulated time k * sample_time, so recorded contents are reproducible."""
     t = k * dt_ns
+    msg_header.frame_id = topics.FRAME_ID  # type: ignore[attr-defined]
     msg_header.stamp.sec = t // 1_000_000_000  # type: ignore[attr-defined]
     msg_header.stamp.nanosec = t % 1_000_000_000  # type: ignore[attr-defined]
 
@@ -46,8 +48,12 @@ class LoopNode(Node):
         self.dt_ns = round(self.scenario.sample_time * 1e9)
         self._expect: list[tuple[Callable[[], int], int, str]] = []
         self._ready_pub = self.create_publisher(String, topics.READY, topics.READY_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
+        self.rejected: dict[str, int] = {}
         self._announced = False
         self._gate_timer = self.create_timer(GATE_PERIOD_S, self._gate)
+        if self.get_name() != "rsw_recorder":
+            self.expect_subscribers(self._diag_pub, 0, by_recorder=True)
 
     def expect_subscribers(self, pub: Publisher, n_plain: int, by_recorder: bool) -> None:
         n = n_plain + (1 if by_recorder and self.record else 0)
@@ -55,6 +61,18 @@ class LoopNode(Node):
 
     def expect_publishers(self, sub: Subscription, n: int) -> None:
         self._expect.append((sub.get_publisher_count, n, sub.topic_name))
+
+    def reject(self, topic: str, k: int, reason: str) -> None:
+        """Drop a bad message: count it, log it, and report it on the recorded diagnostics topic."""
+        self.rejected[topic] = self.rejected.get(topic, 0) + 1
+        self.get_logger().warning(f"rejected message on {topic} (k={k}): {reason}")
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=self.get_name(), hardware_id="rsw",
+                                  message=f"rejected: {reason}")
+        status.values = [KeyValue(key="topic", value=topic), KeyValue(key="k", value=str(k)),
+                         KeyValue(key="rejected_on_topic", value=str(self.rejected[topic]))]
+        arr = DiagnosticArray(status=[status])
+        stamp(arr.header, min(k, 2**40), self.dt_ns)
+        self._diag_pub.publish(arr)
 
     def endpoints_matched(self) -> bool:
         return all(count() >= n for count, n, _ in self._expect)

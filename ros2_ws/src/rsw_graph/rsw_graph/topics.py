@@ -9,6 +9,10 @@ MEASUREMENT = "/rsw/controller/measurement"
 CONTROL = "/rsw/plant/control"
 EVENTS = "/rsw/attacker/events"
 READY = "/rsw/ready"
+DIAGNOSTICS = "/rsw/diagnostics"
+# header.frame_id of every message the loop's own nodes publish; analysis keeps only these,
+# so a rogue publisher's traffic (recorded, for forensics) never counts as a step of the run.
+FRAME_ID = "rsw"
 
 # Lockstep keeps at most one sample in flight per topic, but the recorder may lag; KEEP_ALL
 # with RELIABLE makes a lagging reader slow the loop down instead of losing samples.
@@ -18,12 +22,14 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPol
 READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=16, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-RECORDED = {
+# Topics with exactly one message per step (the recorder's completeness check).
+PER_STEP = {
     STATE: "rsw_msgs/msg/PlantState",
     MEASUREMENT: "rsw_msgs/msg/PlantState",
     CONTROL: "rsw_msgs/msg/ControlInput",
     EVENTS: "rsw_msgs/msg/AttackEvent",
 }
+RECORDED = {**PER_STEP, DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 def qos_yaml(qos: QoSProfile) -> str:

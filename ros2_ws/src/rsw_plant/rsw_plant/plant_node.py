@@ -14,6 +14,19 @@ from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState
 
 
+def validate_control(msg: ControlInput, k: int, n_u: int, n_modes: int) -> str:
+    """Why a control message cannot be u(k) for the current step, or '' if it can."""
+    if msg.k != k:
+        return f"step index {msg.k} out of order (expected {k})"
+    if len(msg.u) != n_u:
+        return f"u has length {len(msg.u)}, expected n_u = {n_u}"
+    if not all(map(math.isfinite, msg.u)):
+        return "u is not finite"
+    if not 1 <= msg.controller_mode <= n_modes:
+        return f"controller_mode {msg.controller_mode} not in 1..{n_modes}"
+    return ""
+
+
 class PlantNode(LoopNode):
     """Publishes x(k) and sigma(k); advances to k+1 only when u(k) has arrived."""
 
@@ -23,7 +36,6 @@ class PlantNode(LoopNode):
         self.sigma = switching.time_schedule(sc.switching, sc.n_modes, sc.steps, sc.seed, self.run_index)
         self.k = 0
         self.x = sc.x0.copy()
-        self.rejected = 0
         self.finished = False
         self._pub = self.create_publisher(PlantState, topics.STATE, topics.DATA_QOS)
         self._sub = self.create_subscription(ControlInput, topics.CONTROL, self._on_control, topics.DATA_QOS)
@@ -56,12 +68,12 @@ class PlantNode(LoopNode):
     def _on_control(self, msg: ControlInput) -> None:
         if self.finished:
             return
-        u = np.asarray(msg.u, dtype=np.float64)
-        if msg.k != self.k or u.shape != (self.scenario.n_u,) or not all(map(math.isfinite, msg.u)):
-            self.rejected += 1
-            self.get_logger().warning(f"rejected control for k={msg.k} (expected k={self.k}, n_u={self.scenario.n_u})")
-            return
         sc = self.scenario
+        reason = validate_control(msg, self.k, sc.n_u, sc.n_modes)
+        if reason:
+            self.reject(topics.CONTROL, int(msg.k), reason)
+            return
+        u = np.asarray(msg.u, dtype=np.float64)
         self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u)
         self.k += 1
         self._publish()
