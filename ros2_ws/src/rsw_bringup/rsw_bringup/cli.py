@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from rsw_core import design_cli
 from rsw_core import scenario as scn
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
@@ -148,6 +149,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=int, default=3000, help="steps (ring cycles) per measurement")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench)
+
+    design_cli.add_parsers(sub)
 
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.set_defaults(func=cmd_scenarios)
