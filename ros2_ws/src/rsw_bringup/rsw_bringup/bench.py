@@ -55,7 +55,7 @@ from rsw_graph import topics
 RING_ROLES = ("A", "B", "C")
 RING_MATCH_TIMEOUT_S = 40.0
 # SIGINT/SIGTERM inside launcher.interruptible() (a RunError subclass, so caught first).
-INTERRUPTED: type[BaseException] = getattr(launcher, "Interrupted", KeyboardInterrupt)
+INTERRUPTED = launcher.Interrupted
 REPEATS = 2  # every measurement is taken this many times, interleaved; the best counts
 
 
@@ -347,7 +347,7 @@ def main(args: argparse.Namespace) -> int:
 
     # Loop and rings alternate, so load from elsewhere on the machine hits both alike.
     # SIGINT/SIGTERM become an exception, so every run's and ring's cleanup happens.
-    interruptible = getattr(launcher, "interruptible", contextlib.nullcontext)
+    interruptible = launcher.interruptible
     try:
         with interruptible():
             for _ in range(repeats):
