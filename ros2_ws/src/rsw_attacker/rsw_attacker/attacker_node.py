@@ -51,10 +51,11 @@ class AttackerNode(LoopNode):
         out = PlantState()
         out.header = msg.header
         out.k = k
-        out.strategy = msg.strategy
         if ch.delivered:
             out.x = ch.measured.tolist()
             out.mode = msg.mode
-        else:
+            out.strategy = msg.strategy
+        else:  # lost slot: nothing of the dropped packet (x, mode, strategy) goes through
             out.mode = 0
+            out.strategy = 0
         self._meas.publish(out)

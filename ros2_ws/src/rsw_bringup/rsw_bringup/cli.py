@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from rsw_bringup import compare
 from rsw_core import design_cli
 from rsw_core import scenario as scn
 
@@ -24,10 +25,12 @@ def _root() -> Path:
     return Path(os.environ.get("RSW_ROOT", Path.cwd()))
 
 
-def _load(spec: str, steps: int | None, seed: int | None) -> scn.Scenario:
+def _load(spec: str, steps: int | None, seed: int | None, law: str | None = None) -> scn.Scenario:
     sc = scn.load(spec)
-    if steps is not None or seed is not None:
-        sc = sc.with_overrides(steps=steps, seed=seed)
+    if steps is not None or seed is not None or law is not None:
+        sc = sc.with_overrides(steps=steps, seed=seed, law=law)
+    for w in sc.warnings:
+        print(f"warning: {sc.name}: {w}", file=sys.stderr)
     return sc
 
 
@@ -39,7 +42,7 @@ def _default_out(sc: scn.Scenario) -> Path:
 def cmd_run(args: argparse.Namespace) -> int:
     from rsw_bringup import launcher, runio
 
-    sc = _load(args.scenario, args.steps, args.seed)
+    sc = _load(args.scenario, args.steps, args.seed, args.law)
     out = Path(args.out) if args.out else _default_out(sc)
     if out.suffix != ".mcap":
         raise UsageError(f"--out must name a .mcap file, got '{out}'")
@@ -87,7 +90,7 @@ def _partial(out: Path) -> str:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rsw_core.simulate import simulate
 
-    sc = _load(args.scenario, args.steps, args.seed)
+    sc = _load(args.scenario, args.steps, args.seed, args.law)
     if args.runs < 1:
         raise UsageError(f"--runs must be >= 1, got {args.runs}")
     tr = simulate(sc, runs=args.runs)
@@ -126,6 +129,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--steps", type=int, help="override the scenario's steps")
     r.add_argument("--seed", type=int, help="override the scenario's seed")
     r.add_argument("--out", help="output .mcap (default: runs/<name>-s<seed>-<time>.mcap in the checkout)")
+    r.add_argument("--law", choices=list(scn.LAWS), help="override the scenario's switching law")
     r.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 101..232)")
@@ -140,6 +144,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--runs", type=int, default=100)
     s.add_argument("--steps", type=int)
     s.add_argument("--seed", type=int)
+    s.add_argument("--law", choices=list(scn.LAWS), help="override the scenario's switching law")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
@@ -151,6 +156,7 @@ def parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_bench)
 
     design_cli.add_parsers(sub)
+    compare.add_parser(sub)
 
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.set_defaults(func=cmd_scenarios)

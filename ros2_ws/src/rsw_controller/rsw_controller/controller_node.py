@@ -49,7 +49,10 @@ class ControllerNode(LoopNode):
         delivered = len(msg.x) > 0
         measured = np.asarray(msg.x, dtype=np.float64) if delivered else self.xbar
         self.xbar, self.sbar = control.hold(np.bool_(delivered), measured, np.int64(msg.mode), self.xbar, self.sbar)
-        u = control.feedback(sc.K, self.sbar, self.xbar)
+        if sc.switching.law == "time":
+            u = control.feedback(sc.K, self.sbar, self.xbar)
+        else:  # Section 3.2: the strategy travels with the packet; under DoS u = 0 either way
+            u = control.switched_feedback(sc.K, np.int64(msg.strategy), np.bool_(delivered), measured, self.sbar)
         out = ControlInput()
         stamp(out.header, msg.k, self.dt_ns)
         out.k = msg.k

@@ -17,11 +17,12 @@ import numpy as np
 import yaml
 
 from rsw_core.linalg import Array
+from rsw_core.supervisor import SupervisorSpec
 
 DECEPTION_GENERATORS = ("ball", "sphere", "worst_case", "constant")
 BOUND_FORMS = ("gamma", "gamma_squared")
 SWITCHING_KINDS = ("periodic", "random")
-LAWS = ("time",)
+LAWS = ("time", "state", "mixed")
 MAX_STEPS = 10_000_000
 
 
@@ -60,6 +61,16 @@ class SwitchingSpec:
 
 
 @dataclass(frozen=True)
+class SupervisorParams:
+    """Q_p (Theorem 3), mu of phi(k), tau_d2 and the strategy threshold (None: deception bound)."""
+
+    Q: Array  # (m, n_x, n_x)
+    mu: float
+    tau_d2: int = 0
+    threshold: float | None = None
+
+
+@dataclass(frozen=True)
 class DesignSpec:
     rho_s: float | None = None
     rho_u: float | None = None
@@ -82,6 +93,17 @@ class Scenario:
     description: str = ""
     design: DesignSpec = field(default_factory=DesignSpec)
     stated: dict[str, float] = field(default_factory=dict)
+    supervisor: SupervisorParams | None = None
+    warnings: tuple[str, ...] = ()
+
+    def supervisor_spec(self) -> SupervisorSpec | None:
+        """The supervisor of the state/mixed laws, or None under the time-dependent law."""
+        if self.switching.law == "time" or self.supervisor is None:
+            return None
+        sp = self.supervisor
+        thr = self.attack.bound if sp.threshold is None else sp.threshold
+        return SupervisorSpec(law=self.switching.law, Q=sp.Q, mu=sp.mu, tau_d1=self.switching.dwell,
+                              tau_d2=sp.tau_d2, threshold=thr)
 
     @property
     def n_modes(self) -> int:
@@ -95,8 +117,10 @@ class Scenario:
     def n_u(self) -> int:
         return int(self.B.shape[2])
 
-    def with_overrides(self, steps: int | None = None, seed: int | None = None) -> Scenario:
+    def with_overrides(self, steps: int | None = None, seed: int | None = None, law: str | None = None) -> Scenario:
         data = self.to_dict()
+        if law is not None:
+            data["switching"]["law"] = law
         if steps is not None:
             data["steps"] = steps
         if seed is not None:
@@ -139,6 +163,14 @@ class Scenario:
             out["design"] = design
         if self.stated:
             out["stated"] = dict(self.stated)
+        if self.supervisor is not None:
+            sup: dict[str, Any] = {"Q": self.supervisor.Q.tolist(), "mu": self.supervisor.mu,
+                                   "tau_d2": self.supervisor.tau_d2}
+            if self.supervisor.threshold is not None:
+                sup["threshold"] = self.supervisor.threshold
+            out["supervisor"] = sup
+        if self.warnings:
+            out["warnings"] = list(self.warnings)
         return out
 
     def to_yaml(self) -> str:
@@ -244,7 +276,7 @@ def _per_mode(value: Any, where: str, m: int | None, rows: int | None, cols: int
 # ---------------------------------------------------------------- parsing
 
 _TOP = {"name", "description", "sample_time", "system", "controller", "attack", "switching",
-        "x0", "steps", "seed", "design", "stated"}
+        "x0", "steps", "seed", "design", "stated", "supervisor", "warnings"}
 _STATED = {"tau_d_star", "epsilon", "psi", "ell"}
 
 
@@ -325,9 +357,28 @@ def from_dict(data: Any) -> Scenario:
         raise ScenarioError("switching.dwell",
                             f"dwell {dwell} is shorter than the scenario's tau_d* = {stated['tau_d_star']}; "
                             f"the guarantee needs dwell >= tau_d*")
+    supervisor = None
+    if "supervisor" in d:
+        sup = _keys(d["supervisor"], "supervisor", {"Q", "mu", "tau_d2", "threshold"}, {"Q", "mu"})
+        Q = _per_mode(sup["Q"], "supervisor.Q", m, n_x, n_x, "n_x x n_x matrix")
+        for i, q in enumerate(Q):
+            if not np.allclose(q, q.T, rtol=1e-9, atol=1e-12) or np.linalg.eigvalsh((q + q.T) / 2).min() <= 0:
+                raise ScenarioError(f"supervisor.Q[{i}]", "must be symmetric positive definite")
+        supervisor = SupervisorParams(
+            Q=Q, mu=_number(sup["mu"], "supervisor.mu", 1.0),
+            tau_d2=_integer(sup.get("tau_d2", 0), "supervisor.tau_d2", 0),
+            threshold=_number(sup["threshold"], "supervisor.threshold", 0.0) if "threshold" in sup else None)
+    if law != "time":
+        if supervisor is None:
+            raise ScenarioError("supervisor", f"is required with switching.law: {law} (Q_p of Theorem 3, mu)")
+        if kind != "periodic":
+            raise ScenarioError("switching.kind", f"must be periodic with switching.law: {law}")
+    warn = d.get("warnings", [])
+    if not isinstance(warn, list) or not all(isinstance(w, str) for w in warn):
+        raise ScenarioError("warnings", "must be a list of strings")
     return Scenario(name=name, A=A, B=B, K=K, x0=x0, xbar0=xbar0, attack=attack, switching=switching,
                     steps=steps, seed=seed, sample_time=sample_time, description=description,
-                    design=design, stated=stated)
+                    design=design, stated=stated, supervisor=supervisor, warnings=tuple(warn))
 
 
 def builtin_names() -> list[str]:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rsw_core import attacks, control, plant, switching
+from rsw_core import attacks, control, plant, supervisor, switching
 from rsw_core.linalg import Array, sqnorm
 from rsw_core.scenario import Scenario
 
@@ -25,6 +25,7 @@ class Trajectories:
     beta: np.ndarray  # (R, N) DoS
     x_a: Array  # (R, N, n_x) injected value (valid where alpha)
     held: np.ndarray  # (R, N)
+    strategy: np.ndarray  # (R, N+1): 1 feedback, 2 u = 0 (state-dependent switching)
 
     @property
     def ms_x(self) -> Array:
@@ -52,16 +53,28 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
     alpha = np.empty((R, n_steps), dtype=bool)
     beta = np.empty((R, n_steps), dtype=bool)
 
+    sup = sc.supervisor_spec()
+    strategy = np.ones((R, n_steps + 1), dtype=np.int64)
+    st = supervisor.initial(sup, sc.switching.initial_mode, (R,)) if sup is not None else None
+
     x[:, 0] = sc.x0
     xbar = np.broadcast_to(sc.xbar0, (R, n)).copy()
     sbar = sigma[:, 0].copy()
-    for k in range(n_steps):
+    for k in range(n_steps + 1):
         xk = x[:, k]
+        if st is not None:
+            st = supervisor.step(sup, st, xk, k)  # type: ignore[arg-type]
+            sigma[:, k], strategy[:, k] = st.mode, st.strategy
+        if k == n_steps:
+            break
         ch = attacks.channel(sc.attack, xk, *draws.at(k))
         xbar, sbar = control.hold(ch.delivered, ch.measured, sigma[:, k], xbar, sbar)
-        uk = control.feedback(sc.K, sbar, xbar)
+        if st is None:
+            uk = control.feedback(sc.K, sbar, xbar)
+        else:
+            uk = control.switched_feedback(sc.K, strategy[:, k], ch.delivered, ch.measured, sbar)
         x[:, k + 1] = plant.step(sc.A, sc.B, sigma[:, k], xk, uk)
         u[:, k], x_a[:, k], sbar_all[:, k] = uk, ch.x_a, sbar
         alpha[:, k], beta[:, k] = ch.alpha, ch.beta
     return Trajectories(x=x, sigma=sigma, sigma_bar=sbar_all, u=u, alpha=alpha, beta=beta,
-                        x_a=x_a, held=beta.copy())
+                        x_a=x_a, held=beta.copy(), strategy=strategy)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 from std_msgs.msg import String
 
-from rsw_core import plant, switching
+from rsw_core import plant, supervisor, switching
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState
@@ -36,6 +36,10 @@ class PlantNode(LoopNode):
         self.sigma = switching.time_schedule(sc.switching, sc.n_modes, sc.steps, sc.seed, self.run_index)
         self.k = 0
         self.x = sc.x0.copy()
+        # Under the state/mixed laws the supervisor decides sigma(k) and the strategy from x(k).
+        self.sup = sc.supervisor_spec()
+        self.sup_state = supervisor.initial(self.sup, sc.switching.initial_mode, ()) if self.sup else None
+        self.strategy = 1 if self.sup_state is None else int(self.sup_state.strategy)
         self.finished = False
         self._pub = self.create_publisher(PlantState, topics.STATE, topics.DATA_QOS)
         self._sub = self.create_subscription(ControlInput, topics.CONTROL, self._on_control, topics.DATA_QOS)
@@ -57,12 +61,16 @@ class PlantNode(LoopNode):
             self._publish()
 
     def _publish(self) -> None:
+        if self.sup is not None and self.sup_state is not None:
+            self.sup_state = supervisor.step(self.sup, self.sup_state, self.x, self.k)
+            self.sigma[self.k] = int(self.sup_state.mode)
+            self.strategy = int(self.sup_state.strategy)
         msg = PlantState()
         stamp(msg.header, self.k, self.dt_ns)
         msg.k = self.k
         msg.x = self.x.tolist()
         msg.mode = int(self.sigma[self.k])
-        msg.strategy = 1
+        msg.strategy = self.strategy
         self._pub.publish(msg)
 
     def _on_control(self, msg: ControlInput) -> None:
