@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from rsw_bringup import compare
+from rsw_bringup import compare, tools_cli
 from rsw_core import design_cli
 from rsw_core import scenario as scn
 
@@ -40,8 +40,10 @@ def _default_out(sc: scn.Scenario) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from rsw_bringup import launcher, runio
+    from rsw_bringup import inspect_run, launcher
 
+    if args.runs is not None:
+        return _run_many(args)
     sc = _load(args.scenario, args.steps, args.seed, args.law)
     out = Path(args.out) if args.out else _default_out(sc)
     if out.suffix != ".mcap":
@@ -62,7 +64,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except launcher.RunError as exc:
         print(f"rsw run: failed: {exc}\n{_partial(out)}", file=sys.stderr)
         return EXIT_FAIL
-    s = runio.summary(runio.read_run(out))
+    s = inspect_run.inspect(out)
     s.update(run_id=res.run_id, domain_id=res.domain_id, seconds=round(res.seconds, 3))
     if args.json:
         print(json.dumps(s))
@@ -78,13 +80,25 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _partial(out: Path) -> str:
     """What a failed or interrupted run left behind."""
-    from rsw_bringup import runio
+    from rsw_bringup import inspect_run
 
     if not out.exists():
         return "no file was written"
-    run = runio.read_run(out)
-    state = "truncated (no summary)" if run.truncated else "finalized, marked incomplete"
-    return f"{out}: {run.steps()} of {run.planned_steps} steps recorded, {state}"
+    s = inspect_run.inspect(out)
+    state = "truncated (no summary)" if s["truncated"] else "finalized, marked incomplete"
+    return f"{out}: {s['steps']} of {s['planned_steps']} steps recorded, {state}"
+
+
+def _run_many(args: argparse.Namespace) -> int:
+    """`rsw run --runs R`: R seeded runs through the graph, one MCAP per run in one folder."""
+    from rsw_bringup import tools_cli
+
+    if args.law is not None:
+        raise UsageError("--law with --runs: write the law into the scenario file")
+    mc = argparse.Namespace(scenario=args.scenario, runs=args.runs, out=args.out, parallel=args.parallel,
+                            steps=args.steps, seed=args.seed, in_process=args.in_process, simulate_only=False,
+                            force=args.force, quiet=False, json=args.json)
+    return tools_cli.cmd_mc(mc)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -130,6 +144,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, help="override the scenario's seed")
     r.add_argument("--out", help="output .mcap (default: runs/<name>-s<seed>-<time>.mcap in the checkout)")
     r.add_argument("--law", choices=list(scn.LAWS), help="override the scenario's switching law")
+    r.add_argument("--runs", type=int, help="Monte Carlo: R seeded runs (run r = simulator run r); --out is then "
+                   "a folder with run-rrrr.mcap, aggregate.json/.csv, runs.csv and mc.png")
+    r.add_argument("--parallel", type=int, default=2, help="with --runs: runs at a time (default 2)")
     r.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 101..232)")
@@ -157,6 +174,7 @@ def parser() -> argparse.ArgumentParser:
 
     design_cli.add_parsers(sub)
     compare.add_parser(sub)
+    tools_cli.add_parsers(sub)
 
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.set_defaults(func=cmd_scenarios)

@@ -8,11 +8,10 @@ The process exits 0 when its recorder has finalized a complete run, or on SIGINT
 
 from __future__ import annotations
 
-import os
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
@@ -53,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     # rclpy's own handlers turn SIGINT/SIGTERM into a context shutdown, which wakes the
     # executor even while it waits in C++; the recorder is then finalized below.
     rclpy.init(args=argv)
-    executor = EventsExecutor() if os.environ.get("RSW_EXECUTOR", "events") == "events" else SingleThreadedExecutor()
+    executor = EventsExecutor()
     done = Future()
     nodes: list[Node] = []
     code = 0
@@ -73,11 +72,16 @@ def main(argv: list[str] | None = None) -> int:
         print(exc, file=sys.stderr)
         code = 2
     finally:
+        # Finalize the recorder's file before anything else can fail or hang on the way out.
         for node in nodes:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
-            node.destroy_node()
+        for node in nodes:
+            try:
+                node.destroy_node()
+            except Exception as exc:  # shutting down: report it and keep going
+                print(f"rsw host: destroying {node.get_name()} failed: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
     return code
 

@@ -120,7 +120,7 @@ def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, 
     return p
 
 
-def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+def _stop(procs: dict[str, subprocess.Popen[bytes]], grace_s: float = 15.0) -> None:
     # Ignore further signals while the children shut down: a second Ctrl-C must not leave
     # orphans or an unfinalized file behind.
     old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -106,23 +106,3 @@ def _own(run: RecordedRun) -> RecordedRun:
                 by_k.setdefault(int(m.k), m)  # type: ignore[attr-defined]
         run.messages[topic] = [by_k[k] for k in sorted(by_k)]
     return run
-
-
-def summary(run: RecordedRun) -> dict[str, object]:
-    ev = run.messages[topics.EVENTS]
-    states = run.states()
-    final = float(np.linalg.norm(states[-1])) if len(states) else float("nan")
-    return {
-        "file": str(run.path),
-        "scenario": run.info.get("name", "?"),
-        "seed": json.loads(run.info.get("seed", "null")),
-        "steps": run.steps(),
-        "planned_steps": run.planned_steps,
-        "deception_steps": sum(1 for e in ev if e.deception and not e.dos),  # type: ignore[attr-defined]
-        "deception_attempts": sum(1 for e in ev if e.deception),  # type: ignore[attr-defined]
-        "dos_steps": sum(1 for e in ev if e.dos),  # type: ignore[attr-defined]
-        "final_norm": final,
-        "complete": run.complete(),
-        "truncated": run.truncated,
-        "topics": run.counts(),
-    }

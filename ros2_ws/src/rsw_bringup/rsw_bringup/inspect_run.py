@@ -1,0 +1,453 @@
+"""Look at a recorded run: fast columnar read of an rsw MCAP file and a one-screen summary.
+
+Reading goes chunk by chunk (mcap's StreamReader with emit_chunks=True, then our own walk over
+the decompressed chunk records) and decodes the CDR payloads of each topic in bulk with numpy:
+messages of one topic and one byte length share one layout, which is found from the first of
+them and checked against rclpy's deserializer. This keeps a 100,000-step file well under a
+second where rclpy's per-message deserialize_message takes about 20 s.
+
+A file without its summary/footer (writer killed) is read up to its last complete chunk and
+reported as truncated; it never raises past `inspect` except for input that is not an MCAP
+file at all (InspectError).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from rsw_graph import topics
+
+MAGIC = b"\x89MCAP0\r\n"
+# header.frame_id of the loop's own messages; other publishers' traffic is recorded but not analysed.
+FRAME_ID: str = getattr(topics, "FRAME_ID", "rsw")
+
+# The recorded message types, field by field in CDR order (after std_msgs/Header).
+FIELDS: dict[str, list[tuple[str, str]]] = {
+    "rsw_msgs/msg/PlantState": [("k", "u64"), ("x", "f64[]"), ("mode", "u8"), ("strategy", "u8")],
+    "rsw_msgs/msg/ControlInput": [("k", "u64"), ("u", "f64[]"), ("controller_mode", "u8"), ("held", "bool")],
+    "rsw_msgs/msg/AttackEvent": [("k", "u64"), ("deception", "bool"), ("dos", "bool"), ("x_a", "f64[]")],
+}
+_MSG_HEAD = struct.Struct("<BQH")  # opcode, record length, channel id of a Message record
+_MSG_DATA_OFFSET = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log_time, publish_time
+
+
+class InspectError(ValueError):
+    """The input cannot be read as an rsw MCAP file at all (missing, not MCAP, ...)."""
+
+
+@dataclass
+class RunData:
+    """What a recorded file holds, as columns: topics[topic][field] -> array sorted by k."""
+
+    path: Path
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    header: Header | None = None
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    foreign: dict[str, int] = field(default_factory=dict)  # messages not from the loop's nodes
+    truncated: bool = False
+    stop_reason: str = ""
+
+    @property
+    def info(self) -> dict[str, str]:
+        return self.metadata.get("rsw_run", {})
+
+    @property
+    def result(self) -> dict[str, str]:
+        return self.metadata.get("rsw_result", {})
+
+    def meta(self, key: str, default: Any = None) -> Any:
+        try:
+            return json.loads(self.info[key])
+        except (KeyError, ValueError):
+            return default
+
+    def scenario_dict(self) -> dict[str, Any]:
+        try:
+            data = yaml.safe_load(self.info.get("scenario", "")) or {}
+        except yaml.YAMLError:
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def column(self, topic: str, name: str) -> np.ndarray:
+        return self.topics.get(topic, {}).get(name, np.empty(0))
+
+    def states(self) -> np.ndarray:
+        """x(k) for the recorded k, shape (n, n_x)."""
+        x = self.column(topics.STATE, "x")
+        return x if x.ndim == 2 else x.reshape(0, 0)
+
+
+# ---------------------------------------------------------------- reading
+
+
+def _check_mcap(p: Path) -> None:
+    if not p.exists():
+        raise InspectError(f"'{p}' does not exist")
+    if not p.is_file():
+        raise InspectError(f"'{p}' is not a file")
+    try:
+        with open(p, "rb") as f:
+            head = f.read(len(MAGIC))
+    except OSError as exc:
+        raise InspectError(f"cannot read '{p}': {exc.strerror}") from None
+    if head != MAGIC:
+        raise InspectError(f"'{p}' is not an MCAP file (no MCAP magic at its start)")
+
+
+def _chunk_messages(chunk: Chunk, out: dict[int, list[bytes]], run: RunData) -> None:
+    if chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise McapError(f"unsupported chunk compression {chunk.compression!r}")
+    pos, end, head = 0, len(data), _MSG_HEAD.unpack_from
+    while pos < end:
+        op, length, cid = head(data, pos)
+        if op == 0x05:
+            lst = out.get(cid)
+            if lst is None:
+                lst = out[cid] = []
+            lst.append(data[pos + _MSG_DATA_OFFSET:pos + 9 + length])
+        elif op in (0x03, 0x04):  # schema / channel inside the chunk: let mcap parse it
+            rec_stream = ReadDataStream(BytesIO(data[pos + 9:pos + 9 + length]))
+            if op == 0x03:
+                s = Schema.read(rec_stream)
+                run.schemas[s.id] = s
+            else:
+                c = Channel.read(rec_stream)
+                run.channels[c.id] = c
+        pos += 9 + length
+
+
+def read_columns(path: str | Path) -> RunData:
+    """Read every record of the file that made it to disk; decode the rsw topics into columns."""
+    p = Path(path)
+    _check_mcap(p)
+    run = RunData(path=p)
+    raw: dict[int, list[bytes]] = {}
+    footer = False
+    try:
+        with open(p, "rb") as f:
+            for rec in StreamReader(f, emit_chunks=True).records:
+                if isinstance(rec, Chunk):
+                    _chunk_messages(rec, raw, run)
+                elif isinstance(rec, Message):
+                    raw.setdefault(rec.channel_id, []).append(rec.data)
+                elif isinstance(rec, Schema):
+                    run.schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    run.channels[rec.id] = rec
+                elif isinstance(rec, Metadata):
+                    run.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Header):
+                    run.header = rec
+                elif isinstance(rec, Footer):
+                    footer = True
+    except Exception as exc:  # EndOfFile at the cut, or a decompressor/struct error in a torn chunk
+        run.stop_reason = f"{type(exc).__name__}: {exc}"
+        footer = False
+    run.truncated = not footer
+    for cid, msgs in raw.items():
+        ch = run.channels.get(cid)
+        if ch is None:
+            continue
+        schema = run.schemas.get(ch.schema_id)
+        type_name = schema.name if schema is not None else topics.RECORDED.get(ch.topic, "")
+        run.counts[ch.topic] = run.counts.get(ch.topic, 0) + len(msgs)
+        if type_name in FIELDS:
+            cols = decode(msgs, type_name)
+            own = cols["own"]
+            # Files from before the loop stamped its frame_id hold no own rows: keep them all.
+            if own.any() and not own.all():
+                run.foreign[ch.topic] = int(np.count_nonzero(~own))
+                cols = {name: col[own] for name, col in cols.items()}
+            run.topics[ch.topic] = cols
+    for ch in run.channels.values():
+        run.counts.setdefault(ch.topic, 0)
+    return run
+
+
+# ---------------------------------------------------------------- CDR in bulk
+
+
+def _align(pos: int, n: int) -> int:
+    """CDR alignment, relative to the body after the 4-byte encapsulation header."""
+    return 4 + -(-(pos - 4) // n) * n
+
+
+def _layout(buf: bytes, fields: list[tuple[str, str]]) -> tuple[dict[str, tuple[str, int, int]],
+                                                                 list[tuple[int, int]]] | None:
+    """Field offsets of one little-endian CDR message, and the length words that fix them."""
+    if len(buf) < 16 or buf[0] != 0 or buf[1] != 1:
+        return None
+    checks: list[tuple[int, int]] = []
+    pos = 4 + 8  # builtin_interfaces/Time stamp
+    (flen,) = struct.unpack_from("<I", buf, pos)
+    checks.append((pos, flen))
+    offs: dict[str, tuple[str, int, int]] = {"own": ("own", pos + 4, flen)}
+    pos += 4 + flen
+    for name, kind in fields:
+        if kind == "u64":
+            pos = _align(pos, 8)
+            offs[name] = ("u64", pos, 1)
+            pos += 8
+        elif kind in ("u8", "bool"):
+            offs[name] = (kind, pos, 1)
+            pos += 1
+        else:  # f64[]
+            pos = _align(pos, 4)
+            if pos + 4 > len(buf):
+                return None
+            (n,) = struct.unpack_from("<I", buf, pos)
+            checks.append((pos, n))
+            pos += 4
+            if n:
+                pos = _align(pos, 8)
+            offs[name] = ("f64", pos, n)
+            pos += 8 * n
+        if pos > len(buf):
+            return None
+    if len(buf) - pos >= 8:
+        return None
+    return offs, checks
+
+
+def _columns(block: np.ndarray, offs: dict[str, tuple[str, int, int]]) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    rows = block.shape[0]
+    for name, (kind, off, n) in offs.items():
+        if kind == "own":  # header.frame_id == FRAME_ID (NUL-terminated string of n bytes)
+            want = np.frombuffer(FRAME_ID.encode() + b"\0", dtype=np.uint8)
+            out[name] = (np.all(block[:, off:off + n] == want, axis=1) if n == len(want)
+                         else np.zeros(rows, dtype=bool))
+        elif kind == "u64":
+            out[name] = np.ascontiguousarray(block[:, off:off + 8]).view("<u8").reshape(rows).astype(np.int64)
+        elif kind == "u8":
+            out[name] = block[:, off].astype(np.int64)
+        elif kind == "bool":
+            out[name] = block[:, off] != 0
+        else:
+            out[name] = np.ascontiguousarray(block[:, off:off + 8 * n]).view("<f8").reshape(rows, n)
+    return out
+
+
+def _slow(msgs: list[bytes], type_name: str) -> list[dict[str, Any]]:
+    from rclpy.serialization import deserialize_message
+
+    from rsw_bringup.recorder import MSG_CLASSES
+
+    cls = MSG_CLASSES[type_name]
+    rows = []
+    for data in msgs:
+        m = deserialize_message(data, cls)
+        row = {name: (np.asarray(getattr(m, name), dtype=np.float64) if kind == "f64[]" else getattr(m, name))
+               for name, kind in FIELDS[type_name]}
+        row["own"] = m.header.frame_id == FRAME_ID
+        rows.append(row)
+    return rows
+
+
+def decode(msgs: list[bytes], type_name: str) -> dict[str, np.ndarray]:
+    """Decode CDR payloads of one type into columns sorted by k (f64[] fields: NaN-padded 2-D)."""
+    fields = FIELDS[type_name]
+    lens = np.fromiter(map(len, msgs), dtype=np.int64, count=len(msgs))
+    parts: list[dict[str, np.ndarray]] = []
+    slow: list[bytes] = []
+    for length in np.unique(lens):
+        idx = np.flatnonzero(lens == length)
+        group = [msgs[i] for i in idx]
+        lay = _layout(group[0], fields)
+        if lay is None or not _first_agrees(group[0], type_name, lay[0]):
+            slow.extend(group)
+            continue
+        offs, checks = lay
+        block = np.frombuffer(b"".join(group), dtype=np.uint8).reshape(len(group), int(length))
+        ok = np.ones(len(group), dtype=bool)
+        for off, want in checks:
+            ok &= np.ascontiguousarray(block[:, off:off + 4]).view("<u4").reshape(-1) == want
+        if not ok.all():
+            slow.extend(group[i] for i in np.flatnonzero(~ok))
+            block = block[ok]
+        parts.append(_columns(block, offs))
+    if slow:
+        rows = _slow(slow, type_name)
+        parts.append({name: (np.array([r[name] for r in rows]) if kind != "f64[]" else _pad([r[name] for r in rows]))
+                      for name, kind in [*fields, ("own", "bool")]})
+    return _merge(parts, fields)
+
+
+def _first_agrees(buf: bytes, type_name: str, offs: dict[str, tuple[str, int, int]]) -> bool:
+    """Cross-check a group's layout on its first message against rclpy's deserializer."""
+    try:
+        ref = _slow([buf], type_name)[0]
+    except Exception:
+        return False
+    col = _columns(np.frombuffer(buf, dtype=np.uint8).reshape(1, -1), offs)
+    for name, kind in [*FIELDS[type_name], ("own", "bool")]:
+        got = col[name][0]
+        if kind == "f64[]":
+            if not np.array_equal(got, ref[name]):
+                return False
+        elif got != ref[name]:
+            return False
+    return True
+
+
+def _pad(rows: list[np.ndarray]) -> np.ndarray:
+    width = max((len(r) for r in rows), default=0)
+    out = np.full((len(rows), width), np.nan)
+    for i, r in enumerate(rows):
+        out[i, :len(r)] = r
+    return out
+
+
+def _merge(parts: list[dict[str, np.ndarray]], fields: list[tuple[str, str]]) -> dict[str, np.ndarray]:
+    fields = [*fields, ("own", "bool")]
+    if not parts:
+        return {name: (np.empty((0, 0)) if kind == "f64[]" else np.empty(0, dtype=np.int64 if kind != "bool" else bool))
+                for name, kind in fields}
+    out: dict[str, np.ndarray] = {}
+    for name, kind in fields:
+        cols = [p[name] for p in parts]
+        if kind == "f64[]":
+            width = max(c.shape[1] for c in cols)
+            cols = [c if c.shape[1] == width else np.hstack([c, np.full((c.shape[0], width - c.shape[1]), np.nan)])
+                    for c in cols]
+            out[name] = np.vstack(cols)
+        else:
+            out[name] = np.concatenate(cols)
+    order = np.argsort(out["k"], kind="stable")
+    return {name: col[order] for name, col in out.items()}
+
+
+# ---------------------------------------------------------------- the summary
+
+
+def _changes(v: np.ndarray) -> int:
+    return int(np.count_nonzero(v[1:] != v[:-1])) if len(v) > 1 else 0
+
+
+def summarize(run: RunData) -> dict[str, Any]:
+    ev, ctl, st = (run.topics.get(t, {}) for t in (topics.EVENTS, topics.CONTROL, topics.STATE))
+    dec = ev.get("deception", np.empty(0, dtype=bool))
+    dos = ev.get("dos", np.empty(0, dtype=bool))
+    sk, sigma = st.get("k", np.empty(0, dtype=np.int64)), st.get("mode", np.empty(0, dtype=np.int64))
+    ck, sbar = ctl.get("k", np.empty(0, dtype=np.int64)), ctl.get("controller_mode", np.empty(0, dtype=np.int64))
+    # sigma_bar(k) != sigma(k) for the k that both topics hold
+    _, si, ci = np.intersect1d(sk, ck, assume_unique=False, return_indices=True)
+    async_steps = int(np.count_nonzero(sigma[si] != sbar[ci]))
+    x = run.states()
+    sq = np.einsum("ij,ij->i", x, x) if x.size else np.empty(0)
+    tail = sq[len(sq) - max(1, len(sq) // 4):] if len(sq) else sq
+    sc = run.scenario_dict()
+    stated = sc.get("stated") if isinstance(sc.get("stated"), dict) else {}
+    psi = stated.get("psi")
+    counts = {t: run.counts.get(t, 0) for t in topics.RECORDED}
+    counts.update(run.counts)
+    distinct = {t: len(np.unique(run.column(t, "k"))) for t in (topics.STATE, topics.MEASUREMENT, topics.CONTROL,
+                                                                 topics.EVENTS)}
+    steps = min(distinct[topics.CONTROL], distinct[topics.EVENTS], distinct[topics.MEASUREMENT])
+    planned = run.meta("steps", sc.get("steps"))
+    result_complete = _json_bool(run.result.get("complete"))
+    complete = bool(not run.truncated and result_complete and planned is not None and steps == int(planned)
+                    and distinct[topics.STATE] == int(planned) + 1)
+    return {
+        "file": str(run.path),
+        "scenario": run.info.get("name", sc.get("name", "?")),
+        "seed": run.meta("seed", sc.get("seed")),
+        "run_index": run.meta("run_index"),
+        "run_id": run.meta("run_id"),
+        "law": run.meta("law", (sc.get("switching") or {}).get("law")),
+        "sample_time": float(sc.get("sample_time", 1.0)),
+        "steps": int(steps),
+        "planned_steps": None if planned is None else int(planned),
+        "topics": counts,
+        "foreign_messages": dict(run.foreign),
+        "deception_steps": int(np.count_nonzero(dec & ~dos)),
+        "deception_attempts": int(np.count_nonzero(dec)),
+        "dos_steps": int(np.count_nonzero(dos)),
+        "async_steps": async_steps,
+        "mode_switches": _changes(sigma),
+        "strategy_changes": _changes(st.get("strategy", np.empty(0))),
+        "final_k": int(sk[-1]) if len(sk) else None,
+        "final_norm": float(math.sqrt(sq[-1])) if len(sq) else None,
+        "tail_ms": float(tail.mean()) if len(tail) else None,
+        "psi": None if psi is None else float(psi),
+        "complete": complete,
+        "truncated": run.truncated,
+        "has_rsw_run": "rsw_run" in run.metadata,
+        "recorder_result": {k: _json_or_str(v) for k, v in run.result.items()} or None,
+        "stop_reason": run.stop_reason or None,
+    }
+
+
+def _json_or_str(v: str) -> Any:
+    try:
+        return json.loads(v)
+    except ValueError:
+        return v
+
+
+def _json_bool(v: str | None) -> bool:
+    return v is not None and _json_or_str(v) is True
+
+
+def inspect(path: str | Path) -> dict[str, Any]:
+    """Summary of one recorded run (see the module docstring); raises InspectError for non-MCAP input."""
+    return summarize(read_columns(path))
+
+
+def inspect_columns(path: str | Path) -> tuple[dict[str, Any], RunData]:
+    """The summary and the columns it was computed from (for plots and aggregates)."""
+    run = read_columns(path)
+    return summarize(run), run
+
+
+def _num(v: Any, fmt: str = ".6g") -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The inspect summary as a few human-readable lines."""
+    state = "complete" if s["complete"] else ("TRUNCATED (no summary/footer; read up to its last complete chunk)"
+                                              if s["truncated"] else "INCOMPLETE (stopped before its planned steps)")
+    st = s["sample_time"]
+    lines = [
+        f"{s['file']}",
+        f"  scenario:    {s['scenario']}  seed {s['seed']}  law {s['law']}  run index {s['run_index']}",
+        f"  steps:       {s['steps']} of {s['planned_steps'] if s['planned_steps'] is not None else '?'} planned "
+        f"({s['steps'] * st:.6g} s at {st:g} s/step)  -> {state}",
+        "  topics:      " + ", ".join(f"{t} {n}" for t, n in s["topics"].items()),
+        f"  attacks:     {s['deception_steps']} deception steps delivered ({s['deception_attempts']} attempted), "
+        f"{s['dos_steps']} DoS steps",
+        f"  switching:   {s['mode_switches']} mode switches, {s['async_steps']} asynchronous steps "
+        f"(sigma_bar != sigma), {s['strategy_changes']} strategy changes",
+        f"  state:       final ||x|| = {_num(s['final_norm'])}, tail mean ||x||^2 = {_num(s['tail_ms'])}"
+        + (f", psi = {s['psi']:.6g}" if s["psi"] is not None else ""),
+    ]
+    if s["stop_reason"] and s["truncated"]:
+        lines.append(f"  read ended:  {s['stop_reason']}")
+    return "\n".join(lines)
