@@ -9,6 +9,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/ControlInput.msg"
   "msg/AttackEvent.msg"
+  "msg/PlantStep.msg"
   DEPENDENCIES std_msgs
 )
 

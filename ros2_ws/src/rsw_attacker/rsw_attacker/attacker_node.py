@@ -48,6 +48,8 @@ class AttackerNode(LoopNode):
         ev.x_a = ch.x_a.tolist() if ch.alpha else []
         self._events.publish(ev)
 
+        if not ch.delivered and self.mode == "realtime":
+            return  # real time: a DoS drop is a real drop, nothing reaches the controller
         out = PlantState()
         out.header = msg.header
         out.k = k

@@ -54,10 +54,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     layout = "in-process" if args.in_process else "processes"
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f"--domain-id must be in 0..232, got {args.domain_id}")
+    if not args.period_ms > 0:
+        raise UsageError(f"--period-ms must be > 0, got {args.period_ms}")
+    timing = launcher.Timing(mode=args.mode, period_ms=args.period_ms, on_miss=args.on_miss)
     try:
         with launcher.interruptible():
             res = launcher.run(sc, out, layout=layout, domain_id=args.domain_id, timeout_s=args.timeout,
-                               discovery=args.discovery)
+                               discovery=args.discovery, timing=timing)
     except launcher.Interrupted as exc:
         print(f"rsw run: {exc}; {_partial(out)}", file=sys.stderr)
         return 128 + exc.signum
@@ -75,6 +78,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  attacks:    {s['deception_steps']} deception steps delivered "
               f"({s['deception_attempts']} attempted), {s['dos_steps']} DoS steps")
         print(f"  final ||x||: {s['final_norm']:.6g}")
+        if args.mode == "realtime":
+            print(f"  real time:  period {args.period_ms} ms, {s['deadline_misses']} deadline misses "
+                  f"({s['deadline_misses_without_dos']} without DoS), jitter p50 {s['jitter_ms_p50']:.3f} ms, "
+                  f"p99 {s['jitter_ms_p99']:.3f} ms")
     return EXIT_OK if s["complete"] else EXIT_FAIL
 
 
@@ -151,6 +158,11 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 101..232)")
     r.add_argument("--timeout", type=float, help="seconds before the run is declared stuck")
+    r.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep",
+                   help="lockstep (deterministic, default) or realtime (plant on a wall-clock timer)")
+    r.add_argument("--period-ms", type=float, default=10.0, help="realtime: step period in ms (default 10)")
+    r.add_argument("--on-miss", choices=["hold", "zero"], default="hold",
+                   help="realtime: the plant's input when u(k) misses its deadline (hold the last u, or 0)")
     r.add_argument("--discovery", choices=["localhost", "subnet"], default="localhost",
                    help="DDS discovery range (default localhost; subnet opens the run to the network)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object")

@@ -39,6 +39,7 @@ FIELDS: dict[str, list[tuple[str, str]]] = {
     "rsw_msgs/msg/PlantState": [("k", "u64"), ("x", "f64[]"), ("mode", "u8"), ("strategy", "u8")],
     "rsw_msgs/msg/ControlInput": [("k", "u64"), ("u", "f64[]"), ("controller_mode", "u8"), ("held", "bool")],
     "rsw_msgs/msg/AttackEvent": [("k", "u64"), ("deception", "bool"), ("dos", "bool"), ("x_a", "f64[]")],
+    "rsw_msgs/msg/PlantStep": [("k", "u64"), ("u", "f64[]"), ("deadline_miss", "bool"), ("tick_ns", "u64")],
 }
 _MSG_HEAD = struct.Struct("<BQH")  # opcode, record length, channel id of a Message record
 _MSG_DATA_OFFSET = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log_time, publish_time
@@ -369,7 +370,11 @@ def summarize(run: RunData) -> dict[str, Any]:
     counts.update(run.counts)
     distinct = {t: len(np.unique(run.column(t, "k"))) for t in (topics.STATE, topics.MEASUREMENT, topics.CONTROL,
                                                                  topics.EVENTS)}
-    steps = min(distinct[topics.CONTROL], distinct[topics.EVENTS], distinct[topics.MEASUREMENT])
+    mode = run.meta("mode", "lockstep")
+    if mode == "realtime":  # dropped packets really are missing from measurement and control
+        steps = min(distinct[topics.EVENTS], len(np.unique(run.column(topics.APPLIED, "k"))))
+    else:
+        steps = min(distinct[topics.CONTROL], distinct[topics.EVENTS], distinct[topics.MEASUREMENT])
     planned = run.meta("steps", sc.get("steps"))
     result_complete = _json_bool(run.result.get("complete"))
     complete = bool(not run.truncated and result_complete and planned is not None and steps == int(planned)
@@ -401,6 +406,31 @@ def summarize(run: RunData) -> dict[str, Any]:
         "has_rsw_run": "rsw_run" in run.metadata,
         "recorder_result": {k: _json_or_str(v) for k, v in run.result.items()} or None,
         "stop_reason": run.stop_reason or None,
+        "mode": mode,
+        **_timing(run, mode),
+    }
+
+
+def _timing(run: RunData, mode: str) -> dict[str, Any]:
+    """Real-time runs: deadline misses (DoS drops among them) and step-period jitter."""
+    if mode != "realtime":
+        return {}
+    miss = run.column(topics.APPLIED, "deadline_miss").astype(bool)
+    ticks = run.column(topics.APPLIED, "tick_ns").astype(np.int64)
+    dos = run.column(topics.EVENTS, "dos").astype(bool)
+    period_ms = float(run.meta("period_ms", 0.0))
+    n = min(len(miss), len(dos))
+    late = miss[:n] & ~dos[:n]  # a miss that no DoS explains: the graph was too slow
+    jitter = np.abs(np.diff(ticks) / 1e6 - period_ms) if len(ticks) > 1 else np.empty(0)
+    return {
+        "period_ms": period_ms,
+        "on_miss": run.meta("on_miss"),
+        "deadline_misses": int(np.count_nonzero(miss)),
+        "deadline_misses_without_dos": int(np.count_nonzero(late)),
+        "miss_rate_without_dos": float(late.mean()) if n else None,
+        "jitter_ms_p50": float(np.percentile(jitter, 50)) if len(jitter) else None,
+        "jitter_ms_p99": float(np.percentile(jitter, 99)) if len(jitter) else None,
+        "jitter_ms_max": float(jitter.max()) if len(jitter) else None,
     }
 
 

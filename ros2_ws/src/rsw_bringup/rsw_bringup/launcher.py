@@ -106,8 +106,17 @@ def ros_env(domain_id: int, discovery: str = "localhost") -> dict[str, str]:
     return env
 
 
+@dataclass(frozen=True)
+class Timing:
+    """lockstep (default) or realtime with the plant on a wall-clock timer."""
+
+    mode: str = "lockstep"
+    period_ms: float = 10.0
+    on_miss: str = "hold"
+
+
 def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, run_index: int,
-                 record: bool) -> Path:
+                 record: bool, timing: Timing) -> Path:
     p = workdir / "params.yaml"
     p.write_text(
         "/**:\n  ros__parameters:\n"
@@ -116,6 +125,9 @@ def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, 
         f"    run_id: '{run_id}'\n"
         f"    run_index: {run_index}\n"
         f"    record: {'true' if record else 'false'}\n"
+        f"    mode: '{timing.mode}'\n"
+        f"    period_ms: {float(timing.period_ms)}\n"
+        f"    on_miss: '{timing.on_miss}'\n"
     )
     return p
 
@@ -153,7 +165,8 @@ def _tail(path: Path, lines: int = 15) -> str:
 
 
 def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "processes", record: bool = True,
-        domain_id: int | None = None, timeout_s: float | None = None, discovery: str = "localhost") -> RunResult:
+        domain_id: int | None = None, timeout_s: float | None = None, discovery: str = "localhost",
+        timing: Timing | None = None) -> RunResult:
     """Run one scenario through the node graph; returns when the recorder has finalized the file.
 
     With record=False no MCAP is written; the run ends when the plant has taken every step.
@@ -164,14 +177,16 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
     if not record:
         groups = [[n for n in g if n != "recorder"] for g in groups]
         groups = [g for g in groups if g]
-    limit = timeout_s if timeout_s is not None else 60.0 + sc.steps * 0.02
+    timing = timing or Timing()
+    per_step_s = 0.02 + (timing.period_ms / 1000.0 if timing.mode == "realtime" else 0.0)
+    limit = timeout_s if timeout_s is not None else 60.0 + sc.steps * per_step_s
     run_id = uuid.uuid4().hex[:12]
     output = output.resolve()
     with tempfile.TemporaryDirectory(prefix="rsw-run-") as tmp, domain_lease(domain_id) as dom:
         work = Path(tmp)
         scenario_file = work / "scenario.yaml"
         scenario_file.write_text(sc.to_yaml())
-        params = _params_file(work, scenario_file, output, run_id, run_index, record)
+        params = _params_file(work, scenario_file, output, run_id, run_index, record, timing)
         env = ros_env(dom, discovery)
         env["ROS_LOG_DIR"] = str(work / "ros-log")
         procs: dict[str, subprocess.Popen[bytes]] = {}

@@ -20,10 +20,11 @@ from mcap.writer import CompressionType, Writer
 from rsw_bringup.schemas import schema_text
 from rsw_graph import topics
 from rsw_graph.base import LoopNode
-from rsw_msgs.msg import AttackEvent, ControlInput, PlantState
+from rsw_msgs.msg import AttackEvent, ControlInput, PlantState, PlantStep
 
 MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
-               "rsw_msgs/msg/AttackEvent": AttackEvent, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray}
+               "rsw_msgs/msg/AttackEvent": AttackEvent, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
+               "rsw_msgs/msg/PlantStep": PlantStep}
 CHUNK_BYTES = 256 * 1024
 FLUSH_PERIOD_S = 0.5
 
@@ -56,6 +57,9 @@ def run_metadata(node: LoopNode) -> dict[str, str]:
         "law": json.dumps(sc.switching.law),
         "run_id": json.dumps(node.run_id),
         "run_index": json.dumps(node.run_index),
+        "mode": json.dumps(node.mode),
+        "period_ms": json.dumps(node.period_ms),
+        "on_miss": json.dumps(node.on_miss),
     }
 
 
@@ -72,7 +76,8 @@ class RecorderNode(LoopNode):
         self._on_complete = on_complete
         n = self.scenario.steps
         # x(N) is published too; every other topic has exactly one message per step.
-        self.expected = {topics.STATE: n + 1, topics.MEASUREMENT: n, topics.CONTROL: n, topics.EVENTS: n}
+        per_step = topics.PER_STEP_REALTIME if self.mode == "realtime" else topics.PER_STEP
+        self.expected = {t: (n + 1 if t == topics.STATE else n) for t in per_step}
         self.counts = dict.fromkeys(topics.RECORDED, 0)
         # Distinct step indices seen per topic: a rogue publisher's duplicates or out-of-range
         # steps are recorded but can neither complete a run early nor keep it from completing.
@@ -91,7 +96,7 @@ class RecorderNode(LoopNode):
                 metadata={"offered_qos_profiles": topics.qos_yaml(topics.DATA_QOS)})
             sub = self.create_subscription(MSG_CLASSES[type_name], topic, self._callback(topic),
                                            topics.DATA_QOS, raw=True)
-            if topic in topics.PER_STEP:
+            if topic in per_step:
                 self.expect_publishers(sub, 1)
         self.create_timer(FLUSH_PERIOD_S, self._flush)
 
@@ -137,7 +142,7 @@ class RecorderNode(LoopNode):
             return
         self.closed = True
         complete = self.complete()
-        steps_recorded = min(len(self._seen_k[t]) for t in (topics.CONTROL, topics.EVENTS, topics.MEASUREMENT))
+        steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t != topics.STATE)
         self._writer.add_metadata("rsw_result", {
             "complete": json.dumps(complete),
             "steps_recorded": json.dumps(steps_recorded),

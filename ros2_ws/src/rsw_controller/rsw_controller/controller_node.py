@@ -41,6 +41,8 @@ class ControllerNode(LoopNode):
 
     def _on_measurement(self, msg: PlantState) -> None:
         sc = self.scenario
+        if self.mode == "realtime" and msg.k > self.next_k:
+            self.next_k = int(msg.k)  # the slots in between were dropped for real
         reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes)
         if reason:
             # As if nothing had arrived: keep waiting for slot k's packet or notice.

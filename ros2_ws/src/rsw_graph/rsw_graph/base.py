@@ -19,6 +19,8 @@ from rsw_core import scenario as scn
 from rsw_graph import topics
 
 GATE_PERIOD_S = 0.005
+MODES = ("lockstep", "realtime")
+ON_MISS = ("hold", "zero")
 
 
 def stamp(msg_header: object, k: int, dt_ns: int) -> None:
@@ -38,6 +40,11 @@ class LoopNode(Node):
         self.declare_parameter("run_index", 0)
         self.declare_parameter("record", True)
         self.declare_parameter("run_id", "")
+        # lockstep (default): the plant waits for u(k). realtime: the plant steps on a wall-clock
+        # timer of period_ms; a u(k) not in by the tick is a deadline miss, handled per on_miss.
+        self.declare_parameter("mode", "lockstep")
+        self.declare_parameter("period_ms", 10.0)
+        self.declare_parameter("on_miss", "hold")
         path = self.get_parameter("scenario_file").value
         if not path:
             raise SystemExit(f"{name}: parameter 'scenario_file' is required")
@@ -45,6 +52,12 @@ class LoopNode(Node):
         self.run_index: int = int(self.get_parameter("run_index").value)
         self.record: bool = bool(self.get_parameter("record").value)
         self.run_id: str = str(self.get_parameter("run_id").value)
+        self.mode: str = str(self.get_parameter("mode").value)
+        self.period_ms: float = float(self.get_parameter("period_ms").value)
+        self.on_miss: str = str(self.get_parameter("on_miss").value)
+        if self.mode not in MODES or self.on_miss not in ON_MISS or not self.period_ms > 0:
+            raise SystemExit(f"{name}: bad timing parameters mode={self.mode!r} (allowed {MODES}), "
+                             f"period_ms={self.period_ms} (> 0), on_miss={self.on_miss!r} (allowed {ON_MISS})")
         self.dt_ns = round(self.scenario.sample_time * 1e9)
         self._expect: list[tuple[Callable[[], int], int, str]] = []
         self._ready_pub = self.create_publisher(String, topics.READY, topics.READY_QOS)

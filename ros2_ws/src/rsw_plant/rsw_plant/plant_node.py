@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -11,7 +12,7 @@ from std_msgs.msg import String
 from rsw_core import plant, supervisor, switching
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
-from rsw_msgs.msg import ControlInput, PlantState
+from rsw_msgs.msg import ControlInput, PlantState, PlantStep
 
 
 def validate_control(msg: ControlInput, k: int, n_u: int, n_modes: int) -> str:
@@ -50,6 +51,12 @@ class PlantNode(LoopNode):
         self.create_subscription(String, topics.READY, lambda m: self._seen.add(m.data), topics.READY_QOS)
         self._started = False
         self.on_finished: Callable[[], None] | None = None
+        self._pending: np.ndarray | None = None  # real time: u(k) received before the tick
+        self._last_u = np.zeros(sc.n_u)
+        self.misses = 0
+        if self.mode == "realtime":
+            self._applied = self.create_publisher(PlantStep, topics.APPLIED, topics.DATA_QOS)
+            self.expect_subscribers(self._applied, 0, by_recorder=True)
 
     def gate_open(self) -> bool:
         return self._peers <= self._seen
@@ -57,8 +64,10 @@ class PlantNode(LoopNode):
     def on_start(self) -> None:
         if not self._started:
             self._started = True
-            self.get_logger().info(f"all endpoints matched; starting {self.scenario.steps} lockstep steps")
+            self.get_logger().info(f"all endpoints matched; starting {self.scenario.steps} {self.mode} steps")
             self._publish()
+            if self.mode == "realtime":
+                self._tick_timer = self.create_timer(self.period_ms / 1000.0, self._tick)
 
     def _publish(self) -> None:
         if self.sup is not None and self.sup_state is not None:
@@ -82,11 +91,43 @@ class PlantNode(LoopNode):
             self.reject(topics.CONTROL, int(msg.k), reason)
             return
         u = np.asarray(msg.u, dtype=np.float64)
+        if self.mode == "realtime":
+            self._pending = u  # applied at the next tick, if it is still step k then
+            return
+        self._advance(u)
+
+    def _tick(self) -> None:
+        """Real-time step: apply u(k) if it made the deadline, else the miss policy."""
+        if self.finished:
+            return
+        tick = time.monotonic_ns()
+        miss = self._pending is None
+        if miss:
+            self.misses += 1
+            u = self._last_u if self.on_miss == "hold" else np.zeros(self.scenario.n_u)
+        else:
+            u = self._pending  # type: ignore[assignment]
+        self._pending = None
+        rec = PlantStep()
+        stamp(rec.header, self.k, self.dt_ns)
+        rec.k = self.k
+        rec.u = u.tolist()
+        rec.deadline_miss = miss
+        rec.tick_ns = tick
+        self._applied.publish(rec)
+        self._last_u = u
+        self._advance(u)
+
+    def _advance(self, u: np.ndarray) -> None:
+        sc = self.scenario
         self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u)
         self.k += 1
         self._publish()
         if self.k >= sc.steps:
             self.finished = True
+            if self.mode == "realtime":
+                self._tick_timer.cancel()
+                self.get_logger().info(f"{self.misses} of {sc.steps} deadlines missed")
             self.get_logger().info(f"ran {sc.steps} steps; final ||x|| = {float(np.linalg.norm(self.x)):.6g}")
             if self.on_finished is not None:
                 self.on_finished()
