@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from rsw_bringup import launcher
+from rsw_core import scenario
 from rsw_graph import topics
 
 RING_ROLES = ("A", "B", "C")
@@ -307,23 +308,58 @@ def _table(out: dict[str, Any]) -> str:
              f"{m['nproc']} cpus, "
              f"Python {m['python']}, {m['platform']}",
              f"{'measurement':<36}{'steps/s':>10}{'log-time':>10}"]
-    for label, v, log_v in rows:
+    for label, v, log_v in rows if "loop" in out["suites"] else []:
         lines.append(f"{label:<36}{_fmt(v):>10}{'' if log_v is None else _fmt(log_v):>10}")
 
     def r(v: float | None) -> str:
         return "n/a" if v is None else f"{v:.2f}"
 
-    lines.append(f"loop / fastest rclpy ring: recorded {r(out['ratio_loop_to_ring'])}, unrecorded "
+    if "loop" in out["suites"]:
+        lines.append(f"loop / fastest rclpy ring: recorded {r(out['ratio_loop_to_ring'])}, unrecorded "
                  f"{r(out['ratio_loop_unrecorded_to_ring'])}, in-process {r(out['ratio_in_process_to_ring'])}")
-    lines.append("steps/s: (N - N/5) / (wall(N) - wall(N/5)); log-time: recorder's first..last plant/state "
-                 "of the N-step run; rings: cycles/s after warm-up")
+        lines.append("steps/s: (N - N/5) / (wall(N) - wall(N/5)); log-time: recorder's first..last plant/state "
+                     "of the N-step run; rings: cycles/s after warm-up")
+    rt = out.get("realtime")
+    if rt:
+        lines.append(f"real time {1000 / rt['period_ms']:.0f} Hz x {rt['steps']} steps: "
+                     f"{rt['deadline_misses_without_dos']} misses without DoS "
+                     f"({100 * (rt['miss_rate_without_dos'] or 0):.2f}%), {rt['dos_steps']} DoS drops; "
+                     f"jitter p50 {rt['jitter_ms_p50']:.3f} ms, p99 {rt['jitter_ms_p99']:.3f} ms, "
+                     f"max {rt['jitter_ms_max']:.3f} ms")
+    lmi = out.get("lmi_seconds")
+    if lmi:
+        for key, v in lmi.items():
+            if isinstance(v, dict) and "wall_s" in v:
+                lines.append(f"LMI {key:<30} compile {v['compile_s']:.3f} s  solve {v['solve_s']:.3f} s  "
+                             f"wall {v['wall_s']:.3f} s  feasible {v.get('feasible')}")
     for e in out["errors"]:
         lines.append(f"error: {e}")
     return "\n".join(lines)
 
 
+def measure_realtime(period_ms: float, seconds: float, work: Path) -> dict[str, Any]:
+    """100 Hz for 30 s by default: deadline misses the DoS does not explain, and period jitter."""
+    from rsw_bringup import inspect_run
+
+    steps = round(seconds * 1000.0 / period_ms)
+    sc = scenario.load("example1").with_overrides(steps=steps)
+    out = work / "realtime.mcap"
+    launcher.run(sc, out, layout="processes", timing=launcher.Timing("realtime", period_ms, "hold"))
+    s = inspect_run.inspect(out)
+    keys = ("deadline_misses", "deadline_misses_without_dos", "miss_rate_without_dos", "jitter_ms_p50",
+            "jitter_ms_p99", "jitter_ms_max")
+    return {"period_ms": period_ms, "steps": steps, "dos_steps": s["dos_steps"], **{k: s[k] for k in keys}}
+
+
+SUITES = ("loop", "realtime", "lmi")
+
+
 def main(args: argparse.Namespace) -> int:
     steps = int(args.steps)
+    suites = [w.strip() for w in str(getattr(args, "only", None) or ",".join(SUITES)).split(",") if w.strip()]
+    if not suites or any(w not in SUITES for w in suites):
+        print(f"rsw bench: error: --only must list some of {', '.join(SUITES)}", file=sys.stderr)
+        return 2
     if steps < 50:
         print(f"rsw bench: error: --steps must be >= 50, got {steps}", file=sys.stderr)
         return 2
@@ -350,7 +386,7 @@ def main(args: argparse.Namespace) -> int:
     interruptible = launcher.interruptible
     try:
         with interruptible():
-            for _ in range(repeats):
+            for _ in range(repeats if "loop" in suites else 0):
                 attempt("ring_events", measure_ring, "rclpy", steps, warmup, executor="events")
                 with tempfile.TemporaryDirectory(prefix="rsw-bench-") as tmp:
                     work = Path(tmp)
@@ -359,6 +395,13 @@ def main(args: argparse.Namespace) -> int:
                     attempt("ring_single", measure_ring, "rclpy", steps, warmup, executor="single")
                     attempt("in_process", measure_loop, steps, "in-process", True, work, "in-process-recorded")
                 attempt("ring_udp", measure_ring, "udp", steps, warmup)
+            if "realtime" in suites:
+                with tempfile.TemporaryDirectory(prefix="rsw-bench-rt-") as tmp:
+                    attempt("realtime", measure_realtime, float(args.period_ms), float(args.rt_seconds), Path(tmp))
+            if "lmi" in suites:
+                from rsw_core.reproduce import lmi_bench
+
+                attempt("lmi", lmi_bench)
     except (INTERRUPTED, KeyboardInterrupt):
         print("rsw bench: interrupted; all nodes and ring workers stopped", file=sys.stderr)
         return 130
@@ -374,6 +417,7 @@ def main(args: argparse.Namespace) -> int:
     loop_unrec = rate("loop_unrecorded", "steps_per_s")
     in_proc = rate("in_process", "steps_per_s")
     out: dict[str, Any] = {
+        "suites": suites,
         "steps": steps,
         "repeats": repeats,
         "loop_steps_per_s": loop,
@@ -398,6 +442,8 @@ def main(args: argparse.Namespace) -> int:
             "ring": f"three unpinned processes A->B->C->A, one token, {warmup} warm-up cycles, then "
                     f"{steps} timed cycles at A",
         },
+        "realtime": (details.get("realtime") or [None])[0],
+        "lmi_seconds": (details.get("lmi") or [None])[0],
         "machine": machine,
         "bench_seconds": time.monotonic() - started,
         "load_average_at_end": [round(v, 2) for v in os.getloadavg()],

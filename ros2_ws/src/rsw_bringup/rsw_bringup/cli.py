@@ -181,6 +181,9 @@ def parser() -> argparse.ArgumentParser:
                        description="Lockstep loop steps/s (recorded, unrecorded, in-process) against "
                        "three-process rings (rclpy SingleThreaded/Events executors, plain UDP), one run.")
     b.add_argument("--steps", type=int, default=3000, help="steps (ring cycles) per measurement")
+    b.add_argument("--only", help="comma-separated suites to run: loop, realtime, lmi (default: all)")
+    b.add_argument("--period-ms", type=float, default=10.0, help="realtime suite: step period (default 10 ms)")
+    b.add_argument("--rt-seconds", type=float, default=30.0, help="realtime suite: duration (default 30 s)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench)
 
