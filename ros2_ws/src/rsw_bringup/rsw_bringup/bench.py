@@ -351,7 +351,7 @@ def measure_realtime(period_ms: float, seconds: float, work: Path) -> dict[str, 
     return {"period_ms": period_ms, "steps": steps, "dos_steps": s["dos_steps"], **{k: s[k] for k in keys}}
 
 
-SUITES = ("loop", "realtime", "lmi")
+SUITES = ("loop", "realtime", "lmi", "sim")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -402,6 +402,10 @@ def main(args: argparse.Namespace) -> int:
                 from rsw_core.reproduce import lmi_bench
 
                 attempt("lmi", lmi_bench)
+            if "sim" in suites:
+                from rsw_bringup.bench_sim import sim_bench
+
+                attempt("sim", sim_bench)
     except (INTERRUPTED, KeyboardInterrupt):
         print("rsw bench: interrupted; all nodes and ring workers stopped", file=sys.stderr)
         return 130
@@ -444,6 +448,7 @@ def main(args: argparse.Namespace) -> int:
         },
         "realtime": (details.get("realtime") or [None])[0],
         "lmi_seconds": (details.get("lmi") or [None])[0],
+        "simulator": (details.get("sim") or [None])[0],
         "machine": machine,
         "bench_seconds": time.monotonic() - started,
         "load_average_at_end": [round(v, 2) for v in os.getloadavg()],

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from rsw_bringup import compare, tools_cli
+from rsw_bringup import compare, gallery, tools_cli
 from rsw_core import design_cli
 from rsw_core import scenario as scn
 
@@ -181,7 +181,7 @@ def parser() -> argparse.ArgumentParser:
                        description="Lockstep loop steps/s (recorded, unrecorded, in-process) against "
                        "three-process rings (rclpy SingleThreaded/Events executors, plain UDP), one run.")
     b.add_argument("--steps", type=int, default=3000, help="steps (ring cycles) per measurement")
-    b.add_argument("--only", help="comma-separated suites to run: loop, realtime, lmi (default: all)")
+    b.add_argument("--only", help="comma-separated suites to run: loop, realtime, lmi, sim (default: all)")
     b.add_argument("--period-ms", type=float, default=10.0, help="realtime suite: step period (default 10 ms)")
     b.add_argument("--rt-seconds", type=float, default=30.0, help="realtime suite: duration (default 30 s)")
     b.add_argument("--json", action="store_true")
@@ -190,6 +190,7 @@ def parser() -> argparse.ArgumentParser:
     design_cli.add_parsers(sub)
     compare.add_parser(sub)
     tools_cli.add_parsers(sub)
+    gallery.add_parser(sub)
 
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.set_defaults(func=cmd_scenarios)

@@ -117,8 +117,8 @@ def plot_mc(aggregate: dict[str, Any], outdir: str | Path, logy: bool = True) ->
     out.mkdir(parents=True, exist_ok=True)
     ms = np.asarray(aggregate["ms_x"], dtype=float)
     chi = np.asarray(aggregate["chi"], dtype=float)
-    k = np.arange(len(ms))
     dt = float(aggregate.get("sample_time", 1.0))
+    k = np.arange(len(ms)) * dt
     psi = aggregate.get("psi")
     runs = aggregate.get("runs_complete", aggregate.get("runs"))
     plt = _plt()
@@ -126,16 +126,15 @@ def plot_mc(aggregate: dict[str, Any], outdir: str | Path, logy: bool = True) ->
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
         ax1.plot(k, ms, color=C_SIGMA, label=rf"$E\|x(k)\|^2$ over {runs} runs")
         ax2.plot(k, chi, color=C_SBAR, label=r"$\|\chi(k)\| = \|\sum_i x^i(k)\|/R$")
-        if psi is not None:
-            for ax in (ax1, ax2):
-                ax.axhline(psi, color=C_PSI, linestyle="--", label=rf"$\psi$ = {psi:.4g} (stated bound)")
+        if psi is not None:  # psi bounds the mean square, so only on that panel
+            ax1.axhline(psi, color="red", linestyle="--", label=rf"$\psi$ = {psi:.4g} (Theorem 1 bound)")
         if logy:
             for ax, v in ((ax1, ms), (ax2, chi)):
                 if v.size and np.any(v > 0):
                     ax.set_yscale("log")
         ax1.set_ylabel(r"$E\|x(k)\|^2$")
         ax2.set_ylabel(r"$\|\chi(k)\|$")
-        ax2.set_xlabel(f"step k   (t = k·T, T = {dt:g} s)")
+        ax2.set_xlabel(f"time t = k·T [s]   (T = {dt:g} s)")
         ax1.legend(loc="upper right", framealpha=0.9)
         ax2.legend(loc="upper right", framealpha=0.9)
         src = aggregate.get("source", "graph")

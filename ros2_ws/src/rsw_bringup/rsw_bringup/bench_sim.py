@@ -1,0 +1,177 @@
+"""Speed of the offline tools, in one run: the vectorized simulator against a naive loop, and `rsw inspect`.
+
+What is measured:
+
+- simulator: `rsw_core.simulate.simulate` on example3 for 100 runs x 1000 steps and for
+  10,000 runs x 1000 steps, in run-steps per second (runs * steps / wall seconds, the run's own
+  attack draws and switching schedule included). Goal: at least 2e6 run-steps/s at the larger size.
+- baseline: the same loop written plainly, one run at a time, one step at a time, with numpy
+  1-D arrays and `@` (the naive way), on the same draws; run-steps/s and the simulator's speed-up
+  over it. Its final states are checked against the simulator's (to rounding: `@` sums in BLAS order).
+- inspect: `rsw_bringup.inspect_run.inspect` on a 100,000-step example3 file recorded through the
+  node graph (in-process layout) into a temporary directory. Goal: under 5 s.
+
+Every timed figure is the best of REPEATS (load elsewhere on the machine only slows a repeat down);
+all repeats are in the JSON. When the simulator misses its goal, it is profiled (cProfile, one
+10,000 x 1000 call) and the top functions by own time are reported. Nothing asserts on time.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import json
+import os
+import platform
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rsw_core import attacks, switching
+from rsw_core import scenario as scn
+from rsw_core.scenario import Scenario
+from rsw_core.simulate import simulate
+
+SCENARIO = "example3"
+STEPS = 1000
+SIZES = (100, 10_000)
+BASELINE_RUNS = 20
+INSPECT_STEPS = 100_000
+SIM_GOAL = 2e6  # run-steps/s at 10,000 x 1000
+INSPECT_GOAL_S = 5.0
+REPEATS = 2
+
+
+def naive(sc: Scenario, runs: int, steps: int, seed: int | None = None) -> np.ndarray:
+    """The plain loop: one run at a time, one step at a time, 1-D numpy arrays. Returns x(N) per run."""
+    s = sc.seed if seed is None else seed
+    att = sc.attack
+    if att.generator != "ball" or sc.switching.law != "time":
+        raise ValueError("the naive baseline implements the ball generator under the time law only")
+    bound = att.bound
+    out = np.empty((runs, sc.n_x))
+    for r in range(runs):
+        d = attacks.draw(s, r, steps, sc.n_x)
+        sigma = switching.time_schedule(sc.switching, sc.n_modes, steps, s, r)
+        x = sc.x0.copy()
+        xbar = sc.xbar0.copy()
+        sbar = int(sigma[0])
+        for k in range(steps):
+            u0, u1 = d.uniform[k]
+            if att.dependent:
+                alpha = u0 < att.alpha_bar
+                beta = att.alpha_bar <= u0 < att.alpha_bar + att.beta_bar
+            else:
+                alpha, beta = u0 < att.alpha_bar, u1 < att.beta_bar
+            if not beta:
+                if alpha:
+                    v = d.direction[k]
+                    nv = np.linalg.norm(v)
+                    xbar = v / nv * (bound * d.radius[k]) if nv > 0 else np.eye(sc.n_x)[0] * bound * d.radius[k]
+                else:
+                    xbar = x.copy()
+                sbar = int(sigma[k])
+            u = sc.K[sbar - 1] @ xbar
+            p = int(sigma[k]) - 1
+            x = sc.A[p] @ x + sc.B[p] @ u
+        out[r] = x
+    return out
+
+
+def _best(fn: Any, repeats: int = REPEATS) -> tuple[float, list[float], Any]:
+    secs, last = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        last = fn()
+        secs.append(time.perf_counter() - t0)
+    return min(secs), [round(s, 4) for s in secs], last
+
+
+def _profile(sc: Scenario, runs: int, steps: int, top: int = 12) -> dict[str, Any]:
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    simulate(sc, runs=runs, steps=steps)
+    prof.disable()
+    wall = time.perf_counter() - t0
+    st = pstats.Stats(prof)
+    rows = []
+    total = sum(v[2] for v in st.stats.values())  # type: ignore[attr-defined]
+    for (file, line, func), (_cc, nc, tt, ct, _callers) in st.stats.items():  # type: ignore[attr-defined]
+        rows.append({"function": f"{Path(file).name}:{line}({func})", "calls": nc, "tottime_s": round(tt, 4),
+                     "cumtime_s": round(ct, 4), "share_of_total": round(tt / total, 3) if total else None})
+    rows.sort(key=lambda r: -r["tottime_s"])
+    return {"runs": runs, "steps": steps, "wall_s_under_profiler": round(wall, 3),
+            "profiled_total_s": round(total, 3), "top_by_tottime": rows[:top]}
+
+
+def sim_bench(sizes: tuple[int, ...] = SIZES, steps: int = STEPS, baseline_runs: int = BASELINE_RUNS,
+              inspect_steps: int = INSPECT_STEPS, profile: bool | None = None) -> dict[str, Any]:
+    """Measure the simulator, the naive baseline and `rsw inspect` in one run; returns a JSON-able dict.
+
+    profile: True always profiles, False never, None (default) only when the goal is missed.
+    """
+    from rsw_bringup import launcher
+    from rsw_bringup.inspect_run import inspect
+
+    sc = scn.load(SCENARIO)
+    out: dict[str, Any] = {
+        "scenario": SCENARIO, "steps": steps, "machine": {"python": platform.python_version(),
+                                                          "numpy": np.__version__, "cpus": os.cpu_count(),
+                                                          "platform": platform.platform()},
+        "repeats": REPEATS, "simulator": {}, "goals": {"sim_run_steps_per_s": SIM_GOAL, "inspect_s": INSPECT_GOAL_S},
+    }
+    simulate(sc, runs=2, steps=10)  # warm-up (imports, first-call costs)
+    naive(sc, 1, 10)
+    ref_small = None
+    for runs in sizes:
+        best, all_s, tr = _best(lambda runs=runs: simulate(sc, runs=runs, steps=steps))
+        out["simulator"][str(runs)] = {"runs": runs, "seconds": round(best, 4), "repeats_s": all_s,
+                                       "run_steps_per_s": round(runs * steps / best)}
+        if ref_small is None:
+            ref_small = tr.x[:baseline_runs, -1].copy()
+        del tr
+    best, all_s, xn = _best(lambda: naive(sc, baseline_runs, steps))
+    base_rate = baseline_runs * steps / best
+    big = out["simulator"][str(max(sizes))]
+    agree = ref_small is not None and ref_small.shape == xn.shape
+    rel = float(np.max(np.abs(xn - ref_small)) / max(1e-300, float(np.max(np.abs(ref_small))))) if agree else None
+    out["baseline"] = {"what": "one run at a time, per-step Python loop, numpy 1-D arrays and @",
+                       "runs": baseline_runs, "seconds": round(best, 4), "repeats_s": all_s,
+                       "run_steps_per_s": round(base_rate),
+                       "max_rel_diff_x_N_vs_simulator": rel}
+    out["speedup_vs_baseline"] = {k: round(v["run_steps_per_s"] / base_rate, 1) for k, v in out["simulator"].items()}
+    out["sim_goal_met"] = big["run_steps_per_s"] >= SIM_GOAL
+    if profile or (profile is None and not out["sim_goal_met"]):
+        out["profile"] = _profile(sc, max(sizes), steps)
+
+    with tempfile.TemporaryDirectory(prefix="rsw-bench-sim-") as tmp:
+        path = Path(tmp) / f"{SCENARIO}-{inspect_steps}.mcap"
+        long_sc = sc.with_overrides(steps=inspect_steps)
+        t0 = time.perf_counter()
+        launcher.run(long_sc, path, layout="in-process")
+        rec_s = time.perf_counter() - t0
+        best, all_s, summary = _best(lambda: inspect(path))
+        out["inspect"] = {"steps": inspect_steps, "file_bytes": path.stat().st_size, "seconds": round(best, 4),
+                          "first_read_s": all_s[0], "repeats_s": all_s, "goal_met": best < INSPECT_GOAL_S,
+                          "complete": bool(summary["complete"]), "steps_read": summary["steps"],
+                          "recording_seconds": round(rec_s, 2)}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="rsw bench-sim", description=__doc__.splitlines()[0])
+    p.add_argument("--profile", action="store_true", help="profile the simulator even when it meets its goal")
+    args = p.parse_args(argv)
+    print(json.dumps(sim_bench(profile=True if args.profile else None), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
