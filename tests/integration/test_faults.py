@@ -18,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from integration.readers import read_mcap_ros2
 from integration.test_graph import arrays
-from rsw_bringup import launcher, runio
+from rsw_bringup import inspect_run, launcher
 from rsw_core import scenario
 from rsw_core.simulate import simulate
 
@@ -93,8 +93,8 @@ def test_sigkill_of_a_node_stops_the_run(tmp_path: Path) -> None:
     assert time.monotonic() - t0 < 8.0  # noticed within 20 ms; the rest is the others' shutdown
     assert "'controller'" in stderr and "-9" in stderr and "Traceback" not in stderr
     assert not any(alive(p) for p in kids), "a node process outlived the launcher"
-    run = runio.read_run(out)
-    assert not run.complete() and 0 < run.steps() < run.planned_steps
+    run = inspect_run.inspect(out)
+    assert not run["complete"] and not run["truncated"] and 0 < run["steps"] < run["planned_steps"]
 
 
 def test_sigkill_of_the_recorder_leaves_a_truncated_readable_file(tmp_path: Path) -> None:
@@ -106,8 +106,8 @@ def test_sigkill_of_the_recorder_leaves_a_truncated_readable_file(tmp_path: Path
     _, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 1 and "'recorder'" in stderr and "truncated" in stderr
     assert not any(alive(p) for p in kids)
-    run = runio.read_run(out)
-    assert run.truncated and not run.complete() and run.steps() > 0
+    run = inspect_run.inspect(out)
+    assert run["truncated"] and not run["complete"] and run["steps"] > 0
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -119,10 +119,10 @@ def test_signal_to_launcher_finalizes_the_file(tmp_path: Path, sig: signal.Signa
     _, stderr = proc.communicate(timeout=30)
     assert proc.returncode == code, stderr
     assert not any(alive(p) for p in kids)
-    run = runio.read_run(out)
-    assert not run.truncated and not run.complete()
-    recorded = json.loads(run.result["steps_recorded"])
-    assert 0 < recorded < run.planned_steps and f"{recorded} of" in stderr
+    run = inspect_run.inspect(out)
+    assert not run["truncated"] and not run["complete"]
+    recorded = run["recorder_result"]["steps_recorded"]
+    assert 0 < recorded < run["planned_steps"] and f"{recorded} of" in stderr
 
 
 def test_four_runs_at_once_stay_isolated(tmp_path: Path) -> None:

@@ -84,7 +84,7 @@ def _state_log_rate(path: Path) -> dict[str, float | int] | None:
 
 
 def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> dict[str, Any]:
-    from rsw_bringup import runio
+    from rsw_bringup import inspect_run
     from rsw_core import scenario as scn
 
     sc = scn.load("example1").with_overrides(steps=steps)
@@ -97,9 +97,10 @@ def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> d
         raise BenchError(f"loop {tag} ({steps} steps): {exc}") from exc
     row: dict[str, Any] = {"steps": steps, "seconds": res.seconds}
     if record:
-        run = runio.read_run(out)
-        if not run.complete():
-            raise BenchError(f"loop {tag} ({steps} steps): recorded run incomplete ({run.steps()} of {steps} steps)")
+        summary = inspect_run.inspect(out)
+        if not summary["complete"]:
+            raise BenchError(f"loop {tag} ({steps} steps): recorded run incomplete "
+                             f"({summary['steps']} of {steps} steps)")
         row["log_time"] = _state_log_rate(out)
         out.unlink(missing_ok=True)
     return row
