@@ -563,8 +563,60 @@ def build_report() -> tuple[str, dict[str, Any]]:
     ]
     head += _table(["item", "paper", "ours (live)", "explanation"], find)
     head += [""]
+    L += _laws_section()
     summary["seconds"] = seconds
     return "\n".join(head + L).rstrip() + "\n", summary
+
+
+LAW_RUNS, LAW_STEPS, LAW_REACH = 100, 300, 1e-3
+
+
+def _laws_section() -> list[str]:
+    """The paper's Section 3.2 claims against the reference simulator (computed live)."""
+    from rsw_core.linalg import sqnorm
+    from rsw_core.simulate import simulate
+
+    out = ["", "## Switching laws (Section 3.2, Examples 2 and 3)", "",
+           f"Reference simulator, {LAW_RUNS} runs x {LAW_STEPS} steps, seed 1, alpha_bar = beta_bar = gamma = 0.13 "
+           "(the paper states no attack rates for Example 2), deception uniform in the ball. Also shown by "
+           "`scripts/rsw compare SCENARIO --steps 300`.", ""]
+    rows, stats = [], {}
+    for name in ("example2", "example3-mixed-feasible", "example3-mixed"):
+        sc = scenario.load(name).with_overrides(steps=LAW_STEPS)
+        for law in ("time", "state", "mixed"):
+            tr = simulate(sc.with_overrides(law=law), runs=LAW_RUNS)
+            below = np.sqrt(sqnorm(tr.x)) <= LAW_REACH
+            stays = np.flip(np.cumprod(np.flip(below, axis=1), axis=1), axis=1).astype(bool)
+            reach = [int(np.argmax(r)) for r in stays if r.any()]
+            sw = float((np.diff(tr.sigma, axis=1) != 0).sum(axis=1).mean())
+            stats[(name, law)] = (float(tr.ms_x[-1]), sw, float(np.mean(reach)) if reach else None)
+            rows.append([name, law, f"{tr.ms_x[-1]:.3g}", f"{sw:.1f}",
+                         "never" if not reach else f"{np.mean(reach):.1f} ({len(reach)} of {LAW_RUNS} runs)"])
+    out += _table(["scenario", "law", "E‖x(N)‖²", "mode switches / run", f"steps to ‖x‖ ≤ {LAW_REACH} for good"],
+                  rows)
+    e2 = {law: stats[("example2", law)] for law in ("time", "state", "mixed")}
+    e3 = {law: stats[("example3-mixed-feasible", law)] for law in ("time", "state", "mixed")}
+    conv = e2["mixed"][0] < 1e-8 and e3["mixed"][0] < 1e-8 and e2["time"][0] > 1e-6
+    fewer = e2["mixed"][1] < e2["state"][1] and e3["mixed"][1] < e3["state"][1]
+    faster = all(d["mixed"][2] is not None and d["state"][2] is not None and d["mixed"][2] < d["state"][2]
+                 for d in (e2, e3))
+    out += ["", "| paper's claim | measured | verdict |", "|---|---|---|"]
+    out.append(f"| asymptotic convergence under deception (mixed), only a neighbourhood (time) | "
+               rf"E\|\|x(N)\|\|^2: mixed {e2['mixed'][0]:.2g} / {e3['mixed'][0]:.2g}, time {e2['time'][0]:.2g} / "
+               f"{e3['time'][0]:.2g} (Ex. 2 / Ex. 3 feasible) | {'holds' if conv else 'does not hold'} |")
+    out.append(f"| fewer switches than the state-dependent law | mixed {e2['mixed'][1]:.1f} vs state "
+               f"{e2['state'][1]:.1f} (Ex. 2); {e3['mixed'][1]:.1f} vs {e3['state'][1]:.1f} (Ex. 3) | "
+               f"{'holds' if fewer else 'not shown: the counts are (nearly) equal'} |")
+    out.append(f"| faster convergence than the state-dependent law | steps to {LAW_REACH}: mixed {e2['mixed'][2]} vs "
+               f"state {e2['state'][2]} (Ex. 2); {e3['mixed'][2]} vs {e3['state'][2]} (Ex. 3) | "
+               f"{'holds' if faster else 'does not hold'} |")
+    out += ["", "Why: under Strategy 2 (u = 0) deception has no path into the loop, so the state law and the "
+            "mixed law converge to zero whatever x_a is; the time law feeds x_a through u = K x_a and settles at a "
+            "floor. Example 3's open-loop modes are both Schur stable (spectral radii 0.78, 0.92), so u = 0 "
+            "converges there without switching at all; Example 2's are not (1.03, 1.05) and the state-dependent "
+            "switching does the stabilising. `example3-mixed` uses the paper's mu = 2, for which Theorem 3 is "
+            "infeasible (see the findings): its numbers carry no guarantee.", ""]
+    return out
 
 
 def _status_row(row: dict[str, Any] | None) -> str:
