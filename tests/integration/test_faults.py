@@ -83,6 +83,7 @@ def test_rogue_publisher_is_rejected_counted_and_recorded(tmp_path: Path) -> Non
 
 def test_sigkill_of_a_node_stops_the_run(tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
+    shm_before = launcher.shm_files()
     proc = start_long_run(out)
     kids = children(proc.pid)
     victim = next(p for p in kids if " controller " in cmdline(p))
@@ -95,6 +96,8 @@ def test_sigkill_of_a_node_stops_the_run(tmp_path: Path) -> None:
     assert not any(alive(p) for p in kids), "a node process outlived the launcher"
     run = inspect_run.inspect(out)
     assert not run["complete"] and not run["truncated"] and 0 < run["steps"] < run["planned_steps"]
+    leftover = launcher.shm_files() - shm_before - launcher._shm_in_use()
+    assert not leftover, f"shared-memory files left behind: {sorted(leftover)}"
 
 
 def test_sigkill_of_the_recorder_leaves_a_truncated_readable_file(tmp_path: Path) -> None:

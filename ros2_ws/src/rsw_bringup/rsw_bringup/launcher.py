@@ -31,6 +31,8 @@ DOMAINS = range(101, 233)  # Fast DDS's default port mapping allows domain ids u
 LAYOUTS = {
     "processes": [["plant"], ["attacker"], ["controller"], ["recorder"]],
     "in-process": [["plant", "attacker", "controller", "recorder"]],
+    # several hosts: the recorder sits with the attacker (it must reach every topic)
+    "hosts": [["plant"], ["attacker", "recorder"], ["controller"]],
 }
 
 
@@ -157,6 +159,55 @@ def _stop_children(procs: dict[str, subprocess.Popen[bytes]], grace_s: float) ->
             proc.wait()
 
 
+SHM = Path("/dev/shm")
+SHM_PREFIXES = ("fastrtps_", "sem.fastrtps_")
+
+
+def shm_files() -> set[str]:
+    try:
+        return {p.name for p in SHM.iterdir() if p.name.startswith(SHM_PREFIXES)}
+    except OSError:
+        return set()
+
+
+def _shm_in_use() -> set[str]:
+    """Fast DDS shared-memory files some live process still maps or holds open."""
+    used: set[str] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for line in (proc / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    used.add(line.rsplit("/", 1)[-1].replace(" (deleted)", ""))
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    used.add(target.rsplit("/", 1)[-1])
+        except OSError:
+            continue
+    return used
+
+
+def clean_shm(before: set[str]) -> list[str]:
+    """Remove the Fast DDS shm files that appeared during our run and no live process uses.
+
+    A participant killed with SIGKILL cannot remove its segments; files another live run
+    (or any process) still maps are left alone.
+    """
+    new = shm_files() - before
+    if not new:
+        return []
+    removed = []
+    for name in sorted(new - _shm_in_use()):
+        try:
+            (SHM / name).unlink()
+            removed.append(name)
+        except OSError:
+            pass
+    return removed
+
+
 def _tail(path: Path, lines: int = 15) -> str:
     try:
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
@@ -166,10 +217,13 @@ def _tail(path: Path, lines: int = 15) -> str:
 
 def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "processes", record: bool = True,
         domain_id: int | None = None, timeout_s: float | None = None, discovery: str = "localhost",
-        timing: Timing | None = None) -> RunResult:
+        timing: Timing | None = None, wrap: dict[str, list[str]] | None = None,
+        extra_env: dict[str, str] | None = None) -> RunResult:
     """Run one scenario through the node graph; returns when the recorder has finalized the file.
 
     With record=False no MCAP is written; the run ends when the plant has taken every step.
+    wrap maps a process group ("plant", "attacker+recorder", ...) to a command prefix, e.g.
+    ["ip", "netns", "exec", "h1"] to start it in another network namespace (several-host tests).
     """
     if layout not in LAYOUTS:
         raise RunError(f"unknown layout {layout!r}; allowed: {', '.join(LAYOUTS)}")
@@ -189,8 +243,10 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
         params = _params_file(work, scenario_file, output, run_id, run_index, record, timing)
         env = ros_env(dom, discovery)
         env["ROS_LOG_DIR"] = str(work / "ros-log")
+        env.update(extra_env or {})
         procs: dict[str, subprocess.Popen[bytes]] = {}
         logs: dict[str, Path] = {}
+        shm_before = shm_files()
         start = time.monotonic()
         try:
             for group in groups:
@@ -198,8 +254,8 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
                 logs[name] = work / f"{name}.log"
                 with open(logs[name], "wb") as log:
                     procs[name] = subprocess.Popen(
-                        [sys.executable, "-m", "rsw_bringup.host", ",".join(group), "--ros-args",
-                         "--params-file", str(params)],
+                        [*(wrap or {}).get(name, []), sys.executable, "-m", "rsw_bringup.host", ",".join(group),
+                         "--ros-args", "--params-file", str(params)],
                         env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
             # The recorder finishes a recorded run; without one, the plant's process does.
             finisher = next(n for n in procs if ("recorder" if record else "plant") in n.split("+"))
@@ -217,3 +273,4 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
                     raise RunError(f"run did not complete within {limit:.0f} s (is a node stuck?)")
         finally:
             _stop(procs)
+            clean_shm(shm_before)
