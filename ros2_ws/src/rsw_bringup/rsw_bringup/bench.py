@@ -352,12 +352,75 @@ def measure_realtime(period_ms: float, seconds: float, work: Path) -> dict[str, 
     return {"period_ms": period_ms, "steps": steps, "dos_steps": s["dos_steps"], **{k: s[k] for k in keys}}
 
 
-SUITES = ("loop", "realtime", "lmi", "sim")
+def _rss_kb(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def _node_pids() -> dict[int, str]:
+    out = subprocess.run(["pgrep", "-P", str(os.getpid())], capture_output=True, text=True).stdout.split()
+    pids = {}
+    for p in out:
+        try:
+            cmd = Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"rsw_bringup.host" in cmd:
+            pids[int(p)] = cmd[cmd.index(b"rsw_bringup.host") + 1].decode()
+    return pids
+
+
+def measure_soak(steps: int, work: Path) -> dict[str, Any]:
+    """Long lockstep run: every message recorded, and each node's memory at start and end."""
+    import threading
+
+    from rsw_bringup import inspect_run
+
+    samples: dict[str, list[tuple[float, int]]] = {}
+    stop = threading.Event()
+
+    def watch() -> None:
+        t0 = time.monotonic()
+        while not stop.wait(0.5):
+            for pid, name in _node_pids().items():
+                kb = _rss_kb(pid)
+                if kb is not None:
+                    samples.setdefault(name, []).append((time.monotonic() - t0, kb))
+
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    out = work / "soak.mcap"
+    try:
+        res = launcher.run(scenario.load("example3").with_overrides(steps=steps), out, layout="processes")
+    finally:
+        stop.set()
+        th.join()
+    s = inspect_run.inspect(out)
+    # "start" is the first sample after 5 s (imports, discovery and the first steps are done)
+    mem = {}
+    for name, series in samples.items():
+        steady = [kb for t, kb in series if t >= 5.0] or [kb for _, kb in series]
+        mem[name] = {"start_mb": steady[0] / 1024, "end_mb": steady[-1] / 1024,
+                     "growth_mb": (steady[-1] - steady[0]) / 1024, "samples": len(series)}
+    expected = {topics.STATE: steps + 1, topics.MEASUREMENT: steps, topics.CONTROL: steps, topics.EVENTS: steps}
+    lost = {t: n - s["topics"].get(t, 0) for t, n in expected.items()}
+    return {"steps": steps, "seconds": res.seconds, "complete": s["complete"], "lost": lost, "memory": mem,
+            "max_growth_mb": max((m["growth_mb"] for m in mem.values()), default=None)}
+
+
+SUITES = ("loop", "realtime", "lmi", "sim", "soak")
+DEFAULT_SUITES = ("loop", "realtime", "lmi", "sim")
 
 
 def main(args: argparse.Namespace) -> int:
     steps = int(args.steps)
-    suites = [w.strip() for w in str(getattr(args, "only", None) or ",".join(SUITES)).split(",") if w.strip()]
+    suites = [w.strip() for w in str(getattr(args, "only", None) or ",".join(DEFAULT_SUITES)).split(",")
+              if w.strip()]
     if not suites or any(w not in SUITES for w in suites):
         print(f"rsw bench: error: --only must list some of {', '.join(SUITES)}", file=sys.stderr)
         return 2
@@ -403,6 +466,9 @@ def main(args: argparse.Namespace) -> int:
                 from rsw_core.reproduce import lmi_bench
 
                 attempt("lmi", lmi_bench)
+            if "soak" in suites:
+                with tempfile.TemporaryDirectory(prefix="rsw-bench-soak-") as tmp:
+                    attempt("soak", measure_soak, int(args.soak_steps), Path(tmp))
             if "sim" in suites:
                 from rsw_bringup.bench_sim import sim_bench
 
@@ -450,6 +516,7 @@ def main(args: argparse.Namespace) -> int:
         "realtime": (details.get("realtime") or [None])[0],
         "lmi_seconds": (details.get("lmi") or [None])[0],
         "simulator": (details.get("sim") or [None])[0],
+        "soak": (details.get("soak") or [None])[0],
         "machine": machine,
         "bench_seconds": time.monotonic() - started,
         "load_average_at_end": [round(v, 2) for v in os.getloadavg()],
