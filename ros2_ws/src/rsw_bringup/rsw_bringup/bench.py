@@ -413,8 +413,33 @@ def measure_soak(steps: int, work: Path) -> dict[str, Any]:
             "max_growth_mb": max((m["growth_mb"] for m in mem.values()), default=None)}
 
 
-SUITES = ("loop", "realtime", "lmi", "sim", "soak")
-DEFAULT_SUITES = ("loop", "realtime", "lmi", "sim")
+def measure_parallel(steps: int, work: Path, n: int = 4) -> dict[str, Any]:
+    """One `rsw run` alone, then n at once (separate domains): per-run steps/s and the aggregate."""
+    rsw = Path(os.environ.get("RSW_ROOT", ".")) / "scripts" / "rsw"
+
+    def start(i: int) -> subprocess.Popen[str]:
+        return subprocess.Popen([str(rsw), "run", "example1", "--steps", str(steps), "--seed", str(i), "--json",
+                                 "--out", str(work / f"par-{n}-{i}.mcap"), "--force"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def rates(procs: list[subprocess.Popen[str]]) -> list[float]:
+        out = []
+        for p in procs:
+            stdout, stderr = p.communicate(timeout=600)
+            if p.returncode != 0:
+                raise BenchError(f"parallel run failed: {stderr.strip()[-300:]}")
+            out.append(steps / json.loads(stdout.strip().splitlines()[-1])["seconds"])
+        return out
+
+    alone = rates([start(0)])[0]
+    together = rates([start(i) for i in range(n)])
+    return {"steps": steps, "runs": n, "alone_steps_per_s": alone, "each_steps_per_s": together,
+            "aggregate_steps_per_s": sum(together), "slowdown_each": alone / min(together),
+            "cpus": os.cpu_count(), "note": "seconds include start-up and discovery of each run"}
+
+
+SUITES = ("loop", "realtime", "lmi", "sim", "soak", "parallel")
+DEFAULT_SUITES = ("loop", "realtime", "lmi", "sim", "parallel")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -466,6 +491,9 @@ def main(args: argparse.Namespace) -> int:
                 from rsw_core.reproduce import lmi_bench
 
                 attempt("lmi", lmi_bench)
+            if "parallel" in suites:
+                with tempfile.TemporaryDirectory(prefix="rsw-bench-par-") as tmp:
+                    attempt("parallel", measure_parallel, 5 * steps, Path(tmp))
             if "soak" in suites:
                 with tempfile.TemporaryDirectory(prefix="rsw-bench-soak-") as tmp:
                     attempt("soak", measure_soak, int(args.soak_steps), Path(tmp))
@@ -517,6 +545,7 @@ def main(args: argparse.Namespace) -> int:
         "lmi_seconds": (details.get("lmi") or [None])[0],
         "simulator": (details.get("sim") or [None])[0],
         "soak": (details.get("soak") or [None])[0],
+        "parallel": (details.get("parallel") or [None])[0],
         "machine": machine,
         "bench_seconds": time.monotonic() - started,
         "load_average_at_end": [round(v, 2) for v in os.getloadavg()],

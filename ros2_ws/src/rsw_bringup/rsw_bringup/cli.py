@@ -181,7 +181,8 @@ def parser() -> argparse.ArgumentParser:
                        description="Lockstep loop steps/s (recorded, unrecorded, in-process) against "
                        "three-process rings (rclpy SingleThreaded/Events executors, plain UDP), one run.")
     b.add_argument("--steps", type=int, default=3000, help="steps (ring cycles) per measurement")
-    b.add_argument("--only", help="comma-separated suites: loop, realtime, lmi, sim, soak (default: all but soak)")
+    b.add_argument("--only", help="comma-separated suites: loop, realtime, lmi, sim, parallel, soak "
+                   "(default: all but soak)")
     b.add_argument("--soak-steps", type=int, default=100_000, help="soak suite: lockstep steps (default 100000)")
     b.add_argument("--period-ms", type=float, default=10.0, help="realtime suite: step period (default 10 ms)")
     b.add_argument("--rt-seconds", type=float, default=30.0, help="realtime suite: duration (default 30 s)")
