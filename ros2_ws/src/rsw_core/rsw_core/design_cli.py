@@ -95,7 +95,24 @@ def _write(r: lmi.Result, sc: scenario.Scenario, out: str) -> list[str]:
         if v is not None:
             stated[k] = float(v)
     data["stated"] = stated
-    if "tau_d_star" in stated:
+    if r.theorem == "3" and r.Q is not None:
+        # Mixed switching: Q_p and mu for phi(k); tau_d1 >= tau_d1*, tau_d2 <= tau_d2* (an integer >= 0).
+        data["stated"] = {k: v for k, v in stated.items() if k == "epsilon"}
+        mu = float(r.params["mu"])
+        t1 = r.figures.get("tau_d1_star")
+        t2 = r.figures.get("tau_d2_star")
+        tau_d2 = max(0, math.floor(t2 + 1e-12)) if t2 is not None else 0
+        data["supervisor"] = {"Q": [np.asarray(q).tolist() for q in r.Q], "mu": mu, "tau_d2": tau_d2}
+        sw = data.setdefault("switching", {})
+        sw.update(law="mixed", kind="periodic")
+        sw.pop("dwell_max", None)
+        need = max(1, math.ceil((t1 or 1) - 1e-12))
+        if sw.get("dwell", 10) < need:
+            msgs.append(f"switching.dwell (tau_d1) raised from {sw.get('dwell', 10)} to {need} = ceil(tau_d1*)")
+            sw["dwell"] = need
+        msgs.append(f"switching.law set to mixed; supervisor: mu = {mu}, tau_d2 = {tau_d2} (tau_d2* = {t2:.4g})"
+                    if t2 is not None else f"switching.law set to mixed; supervisor mu = {mu}")
+    elif "tau_d_star" in stated:
         need = max(1, math.ceil(stated["tau_d_star"] - 1e-12))
         sw = data.setdefault("switching", {})
         if sw.get("dwell", 10) < need:
@@ -114,8 +131,6 @@ def cmd_design(args: argparse.Namespace) -> int:
         if args.corollary is not None and args.theorem not in (None, 1):
             raise _ArgError("--corollary cannot be combined with --theorem 2 or 3")
         theorem = args.theorem or 1
-        if args.write and theorem == 3:
-            raise _ArgError("--write is not available for Theorem 3 (mixed switching is not a scenario switching law)")
         kw: dict[str, Any] = {"form": args.form, "solver": args.solver}
         if theorem == 3 and args.corollary is None:
             kw.update(lam=args.lam, mu=args.mu if args.mu is not None else 1.05, mu1=args.mu1, mu2=args.mu2)
