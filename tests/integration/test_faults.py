@@ -44,12 +44,17 @@ def alive(pid: int) -> bool:
 
 
 def start_long_run(out: Path, steps: int = 200_000, *extra: str) -> subprocess.Popen[str]:
+    """Start a long run and return once its nodes are up and at least two chunks are on disk."""
     proc = subprocess.Popen([str(RSW), "run", "example3", "--steps", str(steps), "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 60
     while len(children(proc.pid)) < 4 and time.monotonic() < deadline:
         time.sleep(0.05)
-    time.sleep(2.0)  # let the loop run
+    # The recorder writes 256 KiB chunks and flushes every 0.5 s: wait for real progress, not a
+    # fixed time, so a loaded machine cannot make the run look empty.
+    while (not out.exists() or out.stat().st_size < 600_000) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert out.exists() and out.stat().st_size >= 600_000, "the long run made no progress in 60 s"
     return proc
 
 
