@@ -8,7 +8,9 @@ The process exits 0 when its recorder has finalized a complete run, or on SIGINT
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -17,6 +19,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 NODE_NAMES = ("plant", "attacker", "controller", "recorder")
+TEARDOWN_S = 3.0
 
 
 def make_node(name: str, done: Future) -> Node:
@@ -77,12 +80,20 @@ def main(argv: list[str] | None = None) -> int:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        # Tearing down DDS entities whose peer was killed can block (seen: a node stuck here
+        # until SIGKILL); the file is safe by now, so bound the teardown.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
+        watchdog.daemon = True
+        watchdog.start()
         for node in nodes:
             try:
                 node.destroy_node()
             except Exception as exc:  # shutting down: report it and keep going
                 print(f"rsw host: destroying {node.get_name()} failed: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
+        watchdog.cancel()
     return code
 
 

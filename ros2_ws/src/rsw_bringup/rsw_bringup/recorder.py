@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import time
 from collections.abc import Callable
 from typing import IO
@@ -27,6 +28,7 @@ MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput
                "rsw_msgs/msg/PlantStep": PlantStep}
 CHUNK_BYTES = 256 * 1024
 FLUSH_PERIOD_S = 0.5
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 def cdr_step_index(data: bytes) -> int:
@@ -83,6 +85,7 @@ class RecorderNode(LoopNode):
         # steps are recorded but can neither complete a run early nor keep it from completing.
         self._seen_k: dict[str, set[int]] = {t: set() for t in self.expected}
         self.closed = False
+        self._done_pending = False
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="rsw recorder")
@@ -112,22 +115,34 @@ class RecorderNode(LoopNode):
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
-            now = time.time_ns()
-            seq = self.counts[topic]
-            self._writer.add_message(channel, log_time=now, data=data, publish_time=now, sequence=seq)
-            self.counts[topic] = seq + 1
-            seen = self._seen_k.get(topic)
-            if seen is not None:
-                try:
-                    k = cdr_step_index(data)
-                except (IndexError, ValueError):
-                    return
-                if k < self.expected[topic]:
-                    seen.add(k)
-                    if len(seen) == self.expected[topic] and self.complete():
-                        self.close()
+            # A SIGINT lands as KeyboardInterrupt between any two bytecodes; defer it so a message
+            # is never written without being counted (rsw_result must match the file).
+            signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+            try:
+                self._record(topic, channel, data)
+            finally:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+            if self._done_pending:
+                self.close()
 
         return on_message
+
+    def _record(self, topic: str, channel: int, data: bytes) -> None:
+        now = time.time_ns()
+        seq = self.counts[topic]
+        self._writer.add_message(channel, log_time=now, data=data, publish_time=now, sequence=seq)
+        self.counts[topic] = seq + 1
+        seen = self._seen_k.get(topic)
+        if seen is None:
+            return
+        try:
+            k = cdr_step_index(data)
+        except (IndexError, ValueError):
+            return
+        if k < self.expected[topic]:
+            seen.add(k)
+            if len(seen) == self.expected[topic] and self.complete():
+                self._done_pending = True
 
     def complete(self) -> bool:
         return all(len(self._seen_k[t]) == n for t, n in self.expected.items())
