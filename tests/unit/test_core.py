@@ -7,20 +7,14 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import scenario_with
 
 from rsw_core import attacks, bounds, control, plant, scenario, switching
 from rsw_core.simulate import simulate
 
 
 def example(name: str = "example1", **over: object) -> scenario.Scenario:
-    data = scenario.load(name).to_dict()
-    for key, value in over.items():
-        section, _, field = key.partition("__")
-        if field:
-            data[section][field] = value
-        else:
-            data[section] = value
-    return scenario.from_dict(data)
+    return scenario_with(name, **over)
 
 
 def test_core_imports_no_rclpy() -> None:

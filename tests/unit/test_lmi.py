@@ -9,19 +9,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import scenario_with
 
 from rsw_core import control, design_cli, lmi, plant, scenario
 
 
 def example(name: str = "example3", **over: object) -> scenario.Scenario:
-    data = scenario.load(name).to_dict()
-    for key, value in over.items():
-        section, _, fld = key.partition("__")
-        if fld:
-            data[section][fld] = value
-        else:
-            data[section] = value
-    return scenario.from_dict(data)
+    return scenario_with(name, **over)
 
 
 def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
