@@ -3,6 +3,7 @@ and the Theorem 2 design written by `rsw design --write`."""
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -11,13 +12,17 @@ import pytest
 
 from rsw_core import bounds, design_cli, lmi, reproduce, scenario
 
-PAPER = Path("/work/shared/paper/resilient_switched_control.tex")
+# The paper lives beside the checkout (../shared/paper), not in the repository; RSW_PAPER overrides.
+PAPER = Path(os.environ.get("RSW_PAPER", Path(__file__).resolve().parents[2].parent / "shared" / "paper"
+                            / "resilient_switched_control.tex"))
 
 
 @pytest.fixture(scope="module")
 def tex() -> str:
     if not PAPER.exists():
-        pytest.skip("paper not present")
+        # Only the cross-check of reproduce.py's copied numbers against the .tex needs it; the
+        # report generator and the design tests below run without it.
+        pytest.skip(f"the paper's .tex is not at {PAPER} (it is not part of the repository; set RSW_PAPER)")
     return PAPER.read_text()
 
 

@@ -109,19 +109,17 @@ def _run_many(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from rsw_core.simulate import simulate
+    from rsw_bringup.montecarlo import simulate_aggregate
 
     sc = _load(args.scenario, args.steps, args.seed, args.law)
     if args.runs < 1:
         raise UsageError(f"--runs must be >= 1, got {args.runs}")
-    tr = simulate(sc, runs=args.runs)
-    out = {"scenario": sc.name, "seed": sc.seed, "runs": args.runs, "steps": sc.steps,
-           "ms_x": tr.ms_x.tolist(), "chi": tr.chi.tolist()}
+    out = simulate_aggregate(sc, args.runs)
     if args.json:
         print(json.dumps(out))
     else:
         print(f"{sc.name}: {args.runs} runs x {sc.steps} steps (seed {sc.seed})")
-        print(f"  E||x(N)||^2 = {tr.ms_x[-1]:.6g}, ||chi(N)|| = {tr.chi[-1]:.6g}")
+        print(f"  E||x(N)||^2 = {out['ms_x'][-1]:.6g}, ||chi(N)|| = {out['chi'][-1]:.6g}")
     return EXIT_OK
 
 

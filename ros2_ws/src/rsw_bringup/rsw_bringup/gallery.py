@@ -376,10 +376,9 @@ def add_parser(sub: Any) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="rsw gallery", description="Regenerate the figure gallery.")
-    parser.add_argument("--out", help="output directory (default: docs/figures in the checkout)")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    args = parser.parse_args(argv)
+    parser = argparse.ArgumentParser(prog="rsw")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["gallery", *(sys.argv[1:] if argv is None else argv)])
     try:
         return cmd_gallery(args)
     except KeyboardInterrupt:

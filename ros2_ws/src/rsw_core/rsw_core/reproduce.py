@@ -36,7 +36,7 @@ COMMAND = "scripts/rsw-reproduce"
 DEFAULT_OUT = Path("docs") / "REPRODUCTION.md"
 
 # ------------------------------------------------------------------ the paper's published values
-# Copied by hand from /work/shared/paper/resilient_switched_control.tex (section "Numerical
+# Copied by hand from ../shared/paper/resilient_switched_control.tex, beside the checkout (section "Numerical
 # examples", Examples 1-3 and Tables 1-3). These are the paper's numbers, not ours; the report
 # compares against them. tests/unit/test_reproduce.py re-parses the .tex and checks this copy.
 
@@ -545,7 +545,8 @@ def build_report() -> tuple[str, dict[str, Any]]:
         "",
         "## How to read",
         "",
-        "* **paper** is the value printed in /work/shared/paper/resilient_switched_control.tex, copied into "
+        "* **paper** is the value printed in ../shared/paper/resilient_switched_control.tex (beside the checkout), "
+        "copied into "
         "`reproduce.py` as data (`PAPER_*`); **ours** is computed by `rsw_core.lmi` when this file is generated. "
         "Nothing is tuned to make a number agree.",
         "* **feasible (certified)** means the solver's point passed the independent numpy check of every LMI block "
