@@ -15,6 +15,12 @@ FIELDS = {
     "/rsw/controller/measurement": ("k", "x", "mode", "strategy"),
     "/rsw/plant/control": ("k", "u", "controller_mode", "held"),
     "/rsw/attacker/events": ("k", "deception", "dos", "x_a"),
+    "/rsw/monitor/status": ("k", "verdict", "residual", "slots", "lost", "dos_rate", "dos_low", "dos_high",
+                            "dos_window_rate", "dos_window_low", "dos_window_high", "tested", "flagged",
+                            "deception_rate", "deception_low", "deception_high", "deception_window_rate",
+                            "deception_window_low", "deception_window_high", "beyond_bound", "alarm",
+                            "window_slots", "window_tested"),
+    "/rsw/monitor/alarm": ("k", "kind", "raised", "estimate", "low", "high", "design"),
 }
 
 

@@ -10,6 +10,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControlInput.msg"
   "msg/AttackEvent.msg"
   "msg/PlantStep.msg"
+  "msg/MonitorStatus.msg"
+  "msg/MonitorAlarm.msg"
   DEPENDENCIES std_msgs
 )
 

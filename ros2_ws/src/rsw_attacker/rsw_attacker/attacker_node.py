@@ -1,4 +1,4 @@
-"""Attacker node on the sensor-to-controller channel: Bernoulli deception and DoS.
+"""Attacker node on the sensor-to-controller channel: the scenario's DoS and deception processes.
 
 A dropped packet is replaced by a lost-slot notice on the measurement topic (empty x,
 mode 0): it tells the controller that slot k has passed without carrying any of its data,
@@ -19,7 +19,7 @@ class AttackerNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("rsw_attacker")
         sc = self.scenario
-        self.draws = attacks.draw(sc.seed, self.run_index, sc.steps, sc.n_x)
+        self.attacker = attacks.Attacker(sc, attacks.draw(sc.seed, self.run_index, sc.steps, sc.n_x))
         self.next_k = 0
         self._meas = self.create_publisher(PlantState, topics.MEASUREMENT, topics.DATA_QOS)
         self._events = self.create_publisher(AttackEvent, topics.EVENTS, topics.DATA_QOS)
@@ -33,13 +33,14 @@ class AttackerNode(LoopNode):
         sc = self.scenario
         if k == sc.steps and self.next_k == sc.steps:  # the final state x(N) needs no packet
             return
-        if k != self.next_k or len(msg.x) != sc.n_x or not np.all(np.isfinite(msg.x)):
-            self.reject(topics.STATE, int(k), f"state for k={k} with {len(msg.x)} entries is not step "
-                        f"{self.next_k}'s finite n_x = {sc.n_x} state")
+        if (k != self.next_k or len(msg.x) != sc.n_x or not np.all(np.isfinite(msg.x))
+                or not 1 <= msg.mode <= sc.n_modes):
+            self.reject(topics.STATE, int(k), f"state for k={k} with {len(msg.x)} entries and mode {msg.mode} is "
+                        f"not step {self.next_k}'s finite n_x = {sc.n_x} state in a mode 1..{sc.n_modes}")
             return
         self.next_k += 1
         x = np.asarray(msg.x, dtype=np.float64)
-        ch = attacks.channel(sc.attack, x, *self.draws.at(k))
+        ch = self.attacker.step(int(k), x, np.int64(msg.mode))
         ev = AttackEvent()
         stamp(ev.header, k, self.dt_ns)
         ev.k = k

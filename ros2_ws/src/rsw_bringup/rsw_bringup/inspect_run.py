@@ -40,6 +40,16 @@ FIELDS: dict[str, list[tuple[str, str]]] = {
     "rsw_msgs/msg/ControlInput": [("k", "u64"), ("u", "f64[]"), ("controller_mode", "u8"), ("held", "bool")],
     "rsw_msgs/msg/AttackEvent": [("k", "u64"), ("deception", "bool"), ("dos", "bool"), ("x_a", "f64[]")],
     "rsw_msgs/msg/PlantStep": [("k", "u64"), ("u", "f64[]"), ("deadline_miss", "bool"), ("tick_ns", "u64")],
+    "rsw_msgs/msg/MonitorStatus": [("k", "u64"), ("verdict", "u8"), ("residual", "f64"), ("slots", "u64"),
+                                   ("lost", "u64"), ("dos_rate", "f64"), ("dos_low", "f64"), ("dos_high", "f64"),
+                                   ("dos_window_rate", "f64"), ("dos_window_low", "f64"),
+                                   ("dos_window_high", "f64"), ("tested", "u64"), ("flagged", "u64"),
+                                   ("deception_rate", "f64"), ("deception_low", "f64"), ("deception_high", "f64"),
+                                   ("deception_window_rate", "f64"), ("deception_window_low", "f64"),
+                                   ("deception_window_high", "f64"), ("beyond_bound", "u64"), ("alarm", "u8"),
+                                   ("window_slots", "u64"), ("window_tested", "u64")],
+    "rsw_msgs/msg/MonitorAlarm": [("k", "u64"), ("kind", "u8"), ("raised", "bool"), ("estimate", "f64"),
+                                  ("low", "f64"), ("high", "f64"), ("design", "f64")],
 }
 _MSG_HEAD = struct.Struct("<BQH")  # opcode, record length, channel id of a Message record
 _MSG_DATA_OFFSET = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log_time, publish_time
@@ -211,9 +221,9 @@ def _layout(buf: bytes, fields: list[tuple[str, str]]) -> tuple[dict[str, tuple[
     offs: dict[str, tuple[str, int, int]] = {"own": ("own", pos + 4, flen)}
     pos += 4 + flen
     for name, kind in fields:
-        if kind == "u64":
+        if kind in ("u64", "f64"):
             pos = _align(pos, 8)
-            offs[name] = ("u64", pos, 1)
+            offs[name] = (kind + "s", pos, 1)
             pos += 8
         elif kind in ("u8", "bool"):
             offs[name] = (kind, pos, 1)
@@ -244,8 +254,10 @@ def _columns(block: np.ndarray, offs: dict[str, tuple[str, int, int]]) -> dict[s
             want = np.frombuffer(FRAME_ID.encode() + b"\0", dtype=np.uint8)
             out[name] = (np.all(block[:, off:off + n] == want, axis=1) if n == len(want)
                          else np.zeros(rows, dtype=bool))
-        elif kind == "u64":
+        elif kind == "u64s":
             out[name] = np.ascontiguousarray(block[:, off:off + 8]).view("<u8").reshape(rows).astype(np.int64)
+        elif kind == "f64s":
+            out[name] = np.ascontiguousarray(block[:, off:off + 8]).view("<f8").reshape(rows)
         elif kind == "u8":
             out[name] = block[:, off].astype(np.int64)
         elif kind == "bool":
@@ -312,7 +324,7 @@ def _first_agrees(buf: bytes, type_name: str, offs: dict[str, tuple[str, int, in
         if kind == "f64[]":
             if not np.array_equal(got, ref[name]):
                 return False
-        elif got != ref[name]:
+        elif got != ref[name] and not (kind == "f64" and math.isnan(got) and math.isnan(ref[name])):
             return False
     return True
 
@@ -408,6 +420,36 @@ def summarize(run: RunData) -> dict[str, Any]:
         "stop_reason": run.stop_reason or None,
         "mode": mode,
         **_timing(run, mode),
+        "monitor": _monitor(run, sc),
+    }
+
+
+ALARM_NAMES = {1: "dos_rate", 2: "deception_rate", 4: "deception_bound"}
+
+
+def _monitor(run: RunData, sc: dict[str, Any]) -> dict[str, Any] | None:
+    """The online monitor's final estimates against the design rates, and its alarm history."""
+    mon = run.topics.get(topics.MONITOR, {})
+    if not len(mon.get("k", ())):
+        return None
+    last = {name: mon[name][-1].item() for name in mon if name not in ("own",) and mon[name].ndim == 1}
+    att = sc.get("attack") or {}
+    des = sc.get("design") or {}
+    al = run.topics.get(topics.ALARM, {})
+    alarms = [{"k": int(k), "kind": ALARM_NAMES.get(int(kind), str(int(kind))), "raised": bool(r),
+               "estimate": float(e), "low": float(lo), "high": float(hi), "design": float(d)}
+              for k, kind, r, e, lo, hi, d in zip(al.get("k", []), al.get("kind", []), al.get("raised", []),
+                                                  al.get("estimate", []), al.get("low", []), al.get("high", []),
+                                                  al.get("design", []), strict=False)]
+    return {
+        "k": last["k"], "design_alpha_bar": des.get("alpha_bar", att.get("alpha_bar")),
+        "design_beta_bar": des.get("beta_bar", att.get("beta_bar")),
+        "dos_rate": last["dos_rate"], "dos_ci95": [last["dos_low"], last["dos_high"]],
+        "deception_rate": last["deception_rate"], "deception_ci95": [last["deception_low"], last["deception_high"]],
+        "tested": last["tested"], "flagged": last["flagged"], "beyond_bound": last["beyond_bound"],
+        "alarm_now": [n for b, n in ALARM_NAMES.items() if last["alarm"] & b],
+        "alarms": alarms,
+        "steps_with_alarm": {n: int(np.count_nonzero(mon["alarm"] & b)) for b, n in ALARM_NAMES.items()},
     }
 
 
@@ -478,6 +520,20 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  state:       final ||x|| = {_num(s['final_norm'])}, tail mean ||x||^2 = {_num(s['tail_ms'])}"
         + (f", psi = {s['psi']:.6g}" if s["psi"] is not None else ""),
     ]
+    m = s.get("monitor")
+    if m:
+        raised = [a for a in m["alarms"] if a["raised"]]
+        first = {}
+        for a in raised:
+            first.setdefault(a["kind"], a["k"])
+        lines.append(
+            f"  monitor:     DoS rate {_num(m['dos_rate'], '.4f')} [{_num(m['dos_ci95'][0], '.4f')}, "
+            f"{_num(m['dos_ci95'][1], '.4f')}] (design {_num(m['design_beta_bar'])}), deception "
+            f"{_num(m['deception_rate'], '.4f')} [{_num(m['deception_ci95'][0], '.4f')}, "
+            f"{_num(m['deception_ci95'][1], '.4f')}] of {m['tested']} tested (design {_num(m['design_alpha_bar'])}), "
+            f"{m['beyond_bound']} beyond the bound")
+        lines.append("  alarms:      " + (", ".join(f"{kind} first at k={k}" for kind, k in first.items())
+                                          + f"; now: {', '.join(m['alarm_now']) or 'none'}" if raised else "none"))
     if s["stop_reason"] and s["truncated"]:
         lines.append(f"  read ended:  {s['stop_reason']}")
     return "\n".join(lines)

@@ -21,11 +21,12 @@ from mcap.writer import CompressionType, Writer
 from rsw_bringup.schemas import schema_text
 from rsw_graph import topics
 from rsw_graph.base import LoopNode
-from rsw_msgs.msg import AttackEvent, ControlInput, PlantState, PlantStep
+from rsw_msgs.msg import AttackEvent, ControlInput, MonitorAlarm, MonitorStatus, PlantState, PlantStep
 
 MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
                "rsw_msgs/msg/AttackEvent": AttackEvent, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
-               "rsw_msgs/msg/PlantStep": PlantStep}
+               "rsw_msgs/msg/PlantStep": PlantStep, "rsw_msgs/msg/MonitorStatus": MonitorStatus,
+               "rsw_msgs/msg/MonitorAlarm": MonitorAlarm}
 CHUNK_BYTES = 256 * 1024
 FLUSH_PERIOD_S = 0.5
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}

@@ -1,4 +1,9 @@
-"""Controller node: u(k) = K_{sigma_bar(k)} xbar(k), holding xbar and sigma_bar under DoS."""
+"""Controller node: u(k) = K_{sigma_bar(k)} xbar(k), holding xbar and sigma_bar under DoS.
+
+It also hosts the online attack monitor (rsw_core.monitor): the monitor needs exactly what the
+controller has at the moment it acts (slot k's packet or lost-slot notice and u(k)), so running it
+here costs no extra DDS hop or process, and a resilient controller could read it in place.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +11,10 @@ import math
 
 import numpy as np
 
-from rsw_core import control
+from rsw_core import control, monitor
 from rsw_graph import topics
 from rsw_graph.base import LoopNode, stamp
-from rsw_msgs.msg import ControlInput, PlantState
+from rsw_msgs.msg import ControlInput, MonitorAlarm, MonitorStatus, PlantState
 
 
 def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str:
@@ -27,6 +32,11 @@ def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str
     return ""
 
 
+MONITOR_FIELDS = [f for f in MonitorStatus.get_fields_and_field_types() if f not in ("header", "k")]
+ALARM_NAMES = {monitor.ALARM_DOS: "dos_rate", monitor.ALARM_DECEPTION: "deception_rate",
+               monitor.ALARM_BOUND: "deception_bound"}
+
+
 class ControllerNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("rsw_controller")
@@ -35,6 +45,13 @@ class ControllerNode(LoopNode):
         self.sbar = np.int64(sc.switching.initial_mode)
         self.next_k = 0
         self._pub = self.create_publisher(ControlInput, topics.CONTROL, topics.DATA_QOS)
+        self.mon_spec = sc.monitor_spec()
+        self.mon = monitor.initial(self.mon_spec, sc.n_x)
+        self.alarm = 0
+        self._mon_pub = self.create_publisher(MonitorStatus, topics.MONITOR, topics.DATA_QOS)
+        self._alarm_pub = self.create_publisher(MonitorAlarm, topics.ALARM, topics.DATA_QOS)
+        self.expect_subscribers(self._mon_pub, 0, by_recorder=True)
+        self.expect_subscribers(self._alarm_pub, 0, by_recorder=True)
         self._sub = self.create_subscription(PlantState, topics.MEASUREMENT, self._on_measurement, topics.DATA_QOS)
         self.expect_subscribers(self._pub, 1, by_recorder=True)
         self.expect_publishers(self._sub, 1)
@@ -42,7 +59,9 @@ class ControllerNode(LoopNode):
     def _on_measurement(self, msg: PlantState) -> None:
         sc = self.scenario
         if self.mode == "realtime" and msg.k > self.next_k:
-            self.next_k = int(msg.k)  # the slots in between were dropped for real
+            while self.next_k < msg.k:  # the slots in between were dropped for real
+                self._observe(self.next_k, False, self.xbar, 0, np.zeros(self.scenario.n_u))
+                self.next_k += 1
         reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes)
         if reason:
             # As if nothing had arrived: keep waiting for slot k's packet or notice.
@@ -62,4 +81,28 @@ class ControllerNode(LoopNode):
         out.controller_mode = int(self.sbar)
         out.held = not delivered
         self._pub.publish(out)
+        self._observe(int(msg.k), delivered, measured, int(msg.mode), u)
         self.next_k += 1
+
+    def _observe(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
+        """One step of the monitor; its status every step, an alarm message when a bit changes."""
+        sc = self.scenario
+        self.mon, st = monitor.step(self.mon_spec, self.mon, sc.A, sc.B, np.bool_(delivered), y, np.int64(mode), u)
+        out = MonitorStatus()
+        stamp(out.header, k, self.dt_ns)
+        out.k = k
+        for name in MONITOR_FIELDS:
+            value = getattr(st, name)
+            setattr(out, name, float(value) if value.dtype.kind == "f" else int(value))
+        self._mon_pub.publish(out)
+        now = int(st.alarm)
+        for kind, raised in monitor.alarm_edges(self.alarm, now):
+            est, low, high, design = monitor.alarm_details(self.mon_spec, st, kind)
+            al = MonitorAlarm(k=k, kind=kind, raised=raised, estimate=float(est), low=float(low), high=float(high),
+                              design=float(design))
+            stamp(al.header, k, self.dt_ns)
+            self._alarm_pub.publish(al)
+            self.get_logger().warning(f"monitor alarm {ALARM_NAMES[kind]} {'raised' if raised else 'cleared'} at "
+                                      f"k={k}: estimate {float(est):.4g} [{float(low):.4g}, {float(high):.4g}] "
+                                      f"vs design {design:.4g}")
+        self.alarm = now

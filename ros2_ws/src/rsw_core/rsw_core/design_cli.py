@@ -85,6 +85,8 @@ def _write(r: lmi.Result, sc: scenario.Scenario, out: str) -> list[str]:
     msgs = []
     assert r.K is not None
     data["controller"]["K"] = [np.asarray(k).tolist() for k in r.K]
+    if r.P is not None:  # the certificate's V(x) = x^T P_p x (what the adaptive deception attacks)
+        data["controller"]["P"] = [((np.asarray(p) + np.asarray(p).T) / 2).tolist() for p in r.P]
     data["name"] = f"{sc.name}_thm{r.theorem}" if r.theorem in ("1", "2") else f"{sc.name}_{r.theorem}"
     data["description"] = (sc.description + f" Gains/figures from rsw design (Theorem {r.theorem}, {r.form} form).")
     stated: dict[str, float] = {}

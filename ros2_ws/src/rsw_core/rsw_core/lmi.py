@@ -422,8 +422,8 @@ def theorem1(sc: Scenario, K: Array | None = None, variant: str = "thm1", form: 
     need = ["rho_s"] if variant in ("cor1",) else (["rho_s", "mu"] if variant == "cor3" else ["rho_s", "rho_u", "mu"])
     pars = _design_params(sc, rho_s, rho_u, mu, need)
     Kg = sc.K if K is None else np.asarray(K, float)
-    a0 = sc.attack.alpha_bar if alpha is None else alpha
-    b0 = sc.attack.beta_bar if beta is None else beta
+    a0 = sc.design_rates[0] if alpha is None else alpha
+    b0 = sc.design_rates[1] if beta is None else beta
     a, b = _variant_rates(variant, a0, b0)
     modes = [sc.switching.initial_mode - 1] if variant == "cor1" else list(range(sc.n_modes))
     res = Result(feasible=False, theorem=_theorem_label(variant), form=form, K=[Kg[p] for p in modes],
@@ -625,8 +625,8 @@ def theorem2(sc: Scenario, rho_s: float | None = None, rho_u: float | None = Non
     for p in range(sc.n_modes):
         if np.linalg.matrix_rank(sc.B[p]) < sc.n_u:
             raise ScenarioError(f"system.B[{p}]", "Theorem 2 needs B_p of full column rank (E_p uses (B^T B)^-1)")
-    a = sc.attack.alpha_bar if alpha is None else alpha
-    b = sc.attack.beta_bar if beta is None else beta
+    a = sc.design_rates[0] if alpha is None else alpha
+    b = sc.design_rates[1] if beta is None else beta
     syn = Result(feasible=False, theorem="2-synthesis", form=form, params={**pars, "alpha_bar": a, "beta_bar": b})
     if bounds.c_factor(b, pars["rho_s"], pars["rho_u"]) >= 1.0:
         syn.status = "not applicable: c >= 1"
@@ -702,7 +702,7 @@ def theorem3(sc: Scenario, lam: float, mu: float, mu1: float, mu2: float, rho_s:
     rs = pars["rho_s"]
     Kg = sc.K if K is None else np.asarray(K, float)
     m, n = sc.n_modes, sc.n_x
-    a, b = sc.attack.alpha_bar, sc.attack.beta_bar
+    a, b = sc.design_rates
     sw = sync_weights(a, b, sc.attack.dependent)
     res = Result(feasible=False, theorem="3", form=form, K=list(Kg), spectral_radius=spectral_radii(sc.A, sc.B, Kg),
                  params={"rho_s": rs, "lam": lam, "mu": mu, "mu1": mu1, "mu2": mu2, "alpha_bar": a, "beta_bar": b})
@@ -819,7 +819,7 @@ def sweep(sc: Scenario, param: str, values: Sequence[float], theorem: int = 1, f
     compiled = None
     cache: Result | None = None
     for i, v in enumerate(values):
-        a, b = sc.attack.alpha_bar, sc.attack.beta_bar
+        a, b = sc.design_rates
         if param == "alpha":
             a = v
         elif param == "beta":

@@ -17,9 +17,15 @@ import numpy as np
 import yaml
 
 from rsw_core.linalg import Array
+from rsw_core.monitor import MonitorSpec
 from rsw_core.supervisor import SupervisorSpec
 
-DECEPTION_GENERATORS = ("ball", "sphere", "worst_case", "constant")
+DECEPTION_GENERATORS = ("ball", "sphere", "worst_case", "constant", "adaptive")
+DOS_MODELS = ("bernoulli", "gilbert_elliott", "budgeted")
+DECEPTION_MODELS = ("bernoulli", "replay")
+PLACEMENTS = ("after_switch", "random")
+DOS_PARAMS = {"bernoulli": set(), "gilbert_elliott": {"burst"},
+              "budgeted": {"window", "max_intervals", "max_steps", "length", "placement", "start_prob"}}
 BOUND_FORMS = ("gamma", "gamma_squared")
 SWITCHING_KINDS = ("periodic", "random")
 LAWS = ("time", "state", "mixed")
@@ -35,6 +41,36 @@ class ScenarioError(ValueError):
 
 
 @dataclass(frozen=True)
+class DosSpec:
+    """The DoS process. bernoulli: the paper's, rate beta_bar. gilbert_elliott: a two-state Markov
+    channel with mean drop rate beta_bar and mean burst length `burst`. budgeted: at most
+    `max_intervals` attack intervals (each at most `length` steps) and `max_steps` attacked steps in
+    any `window` consecutive steps, started after each mode switch or at random (`start_prob`)."""
+
+    model: str = "bernoulli"
+    burst: float | None = None
+    window: int | None = None
+    max_intervals: int | None = None
+    max_steps: int | None = None
+    length: int | None = None
+    placement: str = "after_switch"
+    start_prob: float | None = None
+
+
+@dataclass(frozen=True)
+class DeceptionSpec:
+    """The deception process. bernoulli: the paper's (rate alpha_bar, value from `generator`).
+    replay: the true states of steps record_from..record_from+window-1 are recorded and sent,
+    cyclically, in place of the true state from step `start` for `duration` steps (None: to the end)."""
+
+    model: str = "bernoulli"
+    record_from: int | None = None
+    window: int | None = None
+    start: int | None = None
+    duration: int | None = None
+
+
+@dataclass(frozen=True)
 class AttackSpec:
     alpha_bar: float
     beta_bar: float
@@ -45,6 +81,8 @@ class AttackSpec:
     # The paper prints ||x_a|| <= gamma^2 but its proofs use x_a^T x_a <= gamma^2, i.e.
     # ||x_a|| <= gamma; "gamma" is the default, "gamma_squared" reproduces the print.
     bound_form: str = "gamma"
+    dos: DosSpec = field(default_factory=DosSpec)
+    deception: DeceptionSpec = field(default_factory=DeceptionSpec)
 
     @property
     def bound(self) -> float:
@@ -71,10 +109,24 @@ class SupervisorParams:
 
 
 @dataclass(frozen=True)
+class MonitorParams:
+    """The online attack monitor's settings (see rsw_core.monitor)."""
+
+    window: int = 100
+    z: float = 1.96
+    alarm_z: float = 4.0
+    min_samples: int = 30
+    tol: float = 1e-9
+
+
+@dataclass(frozen=True)
 class DesignSpec:
     rho_s: float | None = None
     rho_u: float | None = None
     mu: float | None = None
+    # The attack rates the gains were designed for (None: the attack's own alpha_bar, beta_bar).
+    alpha_bar: float | None = None
+    beta_bar: float | None = None
 
 
 @dataclass(frozen=True)
@@ -95,6 +147,24 @@ class Scenario:
     stated: dict[str, float] = field(default_factory=dict)
     supervisor: SupervisorParams | None = None
     warnings: tuple[str, ...] = ()
+    # The controller's Lyapunov matrices P_p (design certificate); the adaptive deception targets them.
+    P: Array | None = None
+    monitor: MonitorParams = field(default_factory=lambda: MonitorParams())
+
+    @property
+    def design_rates(self) -> tuple[float, float]:
+        """(alpha_bar, beta_bar) the controller was designed for: design.* if set, else the attack's."""
+        a = self.attack.alpha_bar if self.design.alpha_bar is None else self.design.alpha_bar
+        b = self.attack.beta_bar if self.design.beta_bar is None else self.design.beta_bar
+        return a, b
+
+    def monitor_spec(self) -> MonitorSpec:
+        """The online monitor's reference: the design rates (deception among delivered packets)."""
+        a, b = self.design_rates
+        a_deliv = a / (1.0 - b) if self.attack.dependent and b < 1.0 else a
+        mp = self.monitor
+        return MonitorSpec(design_alpha=min(1.0, a_deliv), design_beta=b, bound=self.attack.bound,
+                           window=mp.window, z=mp.z, alarm_z=mp.alarm_z, min_samples=mp.min_samples, tol=mp.tol)
 
     def supervisor_spec(self) -> SupervisorSpec | None:
         """The supervisor of the state/mixed laws, or None under the time-dependent law."""
@@ -138,6 +208,12 @@ class Scenario:
         }
         if self.attack.constant is not None:
             attack["constant"] = list(self.attack.constant)
+        if self.attack.dos != DosSpec():
+            dos = self.attack.dos
+            attack["dos"] = {"model": dos.model, **{k: v for k, v in vars(dos).items()
+                                                    if k in DOS_PARAMS[dos.model] and v is not None}}
+        if self.attack.deception != DeceptionSpec():
+            attack["deception"] = {k: v for k, v in vars(self.attack.deception).items() if v is not None}
         switching: dict[str, Any] = {
             "law": self.switching.law,
             "kind": self.switching.kind,
@@ -151,7 +227,8 @@ class Scenario:
             "description": self.description,
             "sample_time": self.sample_time,
             "system": {"A": self.A.tolist(), "B": self.B.tolist()},
-            "controller": {"K": self.K.tolist(), "xbar0": self.xbar0.tolist()},
+            "controller": {"K": self.K.tolist(), "xbar0": self.xbar0.tolist(),
+                           **({"P": self.P.tolist()} if self.P is not None else {})},
             "attack": attack,
             "switching": switching,
             "x0": self.x0.tolist(),
@@ -169,6 +246,8 @@ class Scenario:
             if self.supervisor.threshold is not None:
                 sup["threshold"] = self.supervisor.threshold
             out["supervisor"] = sup
+        if self.monitor != MonitorParams():
+            out["monitor"] = dict(vars(self.monitor))
         if self.warnings:
             out["warnings"] = list(self.warnings)
         return out
@@ -276,7 +355,7 @@ def _per_mode(value: Any, where: str, m: int | None, rows: int | None, cols: int
 # ---------------------------------------------------------------- parsing
 
 _TOP = {"name", "description", "sample_time", "system", "controller", "attack", "switching",
-        "x0", "steps", "seed", "design", "stated", "supervisor", "warnings"}
+        "x0", "steps", "seed", "design", "stated", "supervisor", "warnings", "monitor"}
 _STATED = {"tau_d_star", "epsilon", "psi", "ell"}
 
 
@@ -299,12 +378,19 @@ def from_dict(data: Any) -> Scenario:
     B = _per_mode(sysd["B"], "system.B", m, n_x, None, "n_x x n_u matrix")
     n_u = B.shape[2]
 
-    ctl = _keys(d["controller"], "controller", {"K", "xbar0"}, {"K"})
+    ctl = _keys(d["controller"], "controller", {"K", "xbar0", "P"}, {"K"})
     K = _per_mode(ctl["K"], "controller.K", m, n_u, n_x, "n_u x n_x gain")
     xbar0 = _vector(ctl["xbar0"], "controller.xbar0", n_x) if "xbar0" in ctl else np.zeros(n_x)
+    P = None
+    if "P" in ctl:
+        P = _per_mode(ctl["P"], "controller.P", m, n_x, n_x, "n_x x n_x matrix")
+        for i, pm in enumerate(P):
+            if not np.allclose(pm, pm.T, rtol=1e-9, atol=1e-12) or np.linalg.eigvalsh((pm + pm.T) / 2).min() <= 0:
+                raise ScenarioError(f"controller.P[{i}]", "must be symmetric positive definite")
 
     att = _keys(d["attack"], "attack", {"alpha_bar", "beta_bar", "gamma", "dependent", "generator",
-                                        "constant", "bound_form"}, {"alpha_bar", "beta_bar", "gamma"})
+                                        "constant", "bound_form", "dos", "deception"},
+                {"alpha_bar", "beta_bar", "gamma"})
     alpha = _number(att["alpha_bar"], "attack.alpha_bar", 0.0, 1.0)
     beta = _number(att["beta_bar"], "attack.beta_bar", 0.0, 1.0)
     gamma = _number(att["gamma"], "attack.gamma", 0.0)
@@ -326,7 +412,13 @@ def from_dict(data: Any) -> Scenario:
         constant = tuple(float(v) for v in cvec)
     elif "constant" in att:
         raise ScenarioError("attack.constant", "is only allowed with attack.generator: constant")
-    attack = AttackSpec(alpha, beta, gamma, dependent, generator, constant, bound_form)
+    if generator == "adaptive" and P is None:
+        raise ScenarioError("controller.P", "is required with attack.generator: adaptive (the V(x) = x^T P_p x "
+                                            "it attacks); `rsw design SCENARIO --write OUT` writes it")
+    dos = _dos(att.get("dos", {}), beta, dependent)
+    steps_hint = d.get("steps") if isinstance(d.get("steps"), int) else None
+    deception = _deception(att.get("deception", {}), dependent, steps_hint)
+    attack = AttackSpec(alpha, beta, gamma, dependent, generator, constant, bound_form, dos, deception)
 
     sw = _keys(d.get("switching", {}), "switching", {"law", "kind", "dwell", "dwell_max", "initial_mode"}, set())
     law = _choice(sw.get("law", "time"), "switching.law", LAWS)
@@ -345,12 +437,21 @@ def from_dict(data: Any) -> Scenario:
     seed = _integer(d.get("seed", 0), "seed", 0, 2**63 - 1)
     sample_time = _number(d.get("sample_time", 1.0), "sample_time", 0.0, lo_open=True)
 
-    des = _keys(d.get("design", {}), "design", {"rho_s", "rho_u", "mu"}, set())
+    des = _keys(d.get("design", {}), "design", {"rho_s", "rho_u", "mu", "alpha_bar", "beta_bar"}, set())
     design = DesignSpec(
         rho_s=_number(des["rho_s"], "design.rho_s", 0.0, 1.0, lo_open=True) if "rho_s" in des else None,
         rho_u=_number(des["rho_u"], "design.rho_u", 0.0, lo_open=True) if "rho_u" in des else None,
         mu=_number(des["mu"], "design.mu", 1.0) if "mu" in des else None,
+        alpha_bar=_number(des["alpha_bar"], "design.alpha_bar", 0.0, 1.0) if "alpha_bar" in des else None,
+        beta_bar=_number(des["beta_bar"], "design.beta_bar", 0.0, 1.0) if "beta_bar" in des else None,
     )
+    mon = _keys(d.get("monitor", {}), "monitor", {"window", "z", "alarm_z", "min_samples", "tol"}, set())
+    monitor = MonitorParams(
+        window=_integer(mon.get("window", 100), "monitor.window", 1, 1_000_000),
+        z=_number(mon.get("z", 1.96), "monitor.z", 0.0, lo_open=True),
+        alarm_z=_number(mon.get("alarm_z", 4.0), "monitor.alarm_z", 0.0, lo_open=True),
+        min_samples=_integer(mon.get("min_samples", 30), "monitor.min_samples", 1),
+        tol=_number(mon.get("tol", 1e-9), "monitor.tol", 0.0, lo_open=True))
     st = _keys(d.get("stated", {}), "stated", _STATED, set())
     stated = {k: _number(v, f"stated.{k}", 0.0) for k, v in st.items()}
     if "tau_d_star" in stated and dwell < stated["tau_d_star"]:
@@ -378,7 +479,74 @@ def from_dict(data: Any) -> Scenario:
         raise ScenarioError("warnings", "must be a list of strings")
     return Scenario(name=name, A=A, B=B, K=K, x0=x0, xbar0=xbar0, attack=attack, switching=switching,
                     steps=steps, seed=seed, sample_time=sample_time, description=description,
-                    design=design, stated=stated, supervisor=supervisor, warnings=tuple(warn))
+                    design=design, stated=stated, supervisor=supervisor, warnings=tuple(warn), P=P,
+                    monitor=monitor)
+
+
+def _dos(data: Any, beta: float, dependent: bool) -> DosSpec:
+    where = "attack.dos"
+    keys = {"model", "burst", "window", "max_intervals", "max_steps", "length", "placement", "start_prob"}
+    ds = _keys(data, where, keys, set())
+    model = _choice(ds.get("model", "bernoulli"), f"{where}.model", DOS_MODELS)
+    per_model = DOS_PARAMS
+    for key in ds:
+        if key != "model" and key not in per_model[model]:
+            allowed = ", ".join(sorted(per_model[model])) or "none"
+            raise ScenarioError(f"{where}.{key}",
+                                f"is not a parameter of DoS model {model!r} (its parameters: {allowed})")
+    if dependent and model != "bernoulli":
+        raise ScenarioError("attack.dependent", f"dependent attacks split one Bernoulli draw; DoS model {model!r} "
+                                                "needs attack.dependent: false")
+    if model == "bernoulli":
+        return DosSpec()
+    if model == "gilbert_elliott":
+        if "burst" not in ds:
+            raise ScenarioError(f"{where}.burst", "is required with model gilbert_elliott (mean burst length, steps)")
+        if beta >= 1.0:
+            raise ScenarioError("attack.beta_bar", "must be < 1 with DoS model gilbert_elliott (the good state "
+                                                   "must be reachable)")
+        least = max(1.0, beta / (1.0 - beta))
+        burst = _number(ds["burst"], f"{where}.burst", least)
+        return DosSpec(model=model, burst=burst)
+    for key in ("window", "max_intervals", "max_steps", "length"):
+        if key not in ds:
+            raise ScenarioError(f"{where}.{key}", "is required with model budgeted")
+    window = _integer(ds["window"], f"{where}.window", 1, 1_000_000)
+    max_steps = _integer(ds["max_steps"], f"{where}.max_steps", 0, window)
+    spec = DosSpec(model=model, window=window,
+                   max_intervals=_integer(ds["max_intervals"], f"{where}.max_intervals", 0, window),
+                   max_steps=max_steps, length=_integer(ds["length"], f"{where}.length", 1, window),
+                   placement=_choice(ds.get("placement", "after_switch"), f"{where}.placement", PLACEMENTS))
+    if spec.placement == "random":
+        if "start_prob" not in ds:
+            raise ScenarioError(f"{where}.start_prob", "is required with placement random")
+        return DosSpec(**{**vars(spec), "start_prob": _number(ds["start_prob"], f"{where}.start_prob", 0.0, 1.0)})
+    if "start_prob" in ds:
+        raise ScenarioError(f"{where}.start_prob", "is only allowed with placement random")
+    return spec
+
+
+def _deception(data: Any, dependent: bool, steps: int | None) -> DeceptionSpec:
+    where = "attack.deception"
+    ds = _keys(data, where, {"model", "record_from", "window", "start", "duration"}, set())
+    model = _choice(ds.get("model", "bernoulli"), f"{where}.model", DECEPTION_MODELS)
+    if model == "bernoulli":
+        for key in ds:
+            if key != "model":
+                raise ScenarioError(f"{where}.{key}", "is only a parameter of deception model 'replay'")
+        return DeceptionSpec()
+    if dependent:
+        raise ScenarioError("attack.dependent", "replay is not a Bernoulli deception; needs attack.dependent: false")
+    for key in ("record_from", "window", "start"):
+        if key not in ds:
+            raise ScenarioError(f"{where}.{key}", "is required with model replay")
+    record_from = _integer(ds["record_from"], f"{where}.record_from", 0)
+    window = _integer(ds["window"], f"{where}.window", 1)
+    start = _integer(ds["start"], f"{where}.start", record_from + window)
+    duration = _integer(ds["duration"], f"{where}.duration", 1) if ds.get("duration") is not None else None
+    if steps is not None and start >= steps:
+        raise ScenarioError(f"{where}.start", f"replay would start at step {start}, after the run's {steps} steps")
+    return DeceptionSpec(model=model, record_from=record_from, window=window, start=start, duration=duration)
 
 
 def builtin_names() -> list[str]:

@@ -1,6 +1,6 @@
 """Vectorized reference simulator: R runs x N steps of the attacked loop in numpy.
 
-It calls the very functions the nodes call (attacks.channel, control.hold/feedback,
+It calls the very functions the nodes call (attacks.Attacker, control.hold/feedback,
 plant.step) on batched arrays, so run r here equals the graph run with run_index r.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rsw_core import attacks, control, plant, supervisor, switching
+from rsw_core import attacks, control, monitor, plant, supervisor, switching
 from rsw_core.linalg import Array, sqnorm
 from rsw_core.scenario import Scenario
 
@@ -44,6 +44,7 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
     s = sc.seed if seed is None else seed
     R, n, m = runs, sc.n_x, sc.n_u
     draws = attacks.draw_batch(s, R, n_steps, n, first_run)
+    attacker = attacks.Attacker(sc, draws)
     sigma = switching.time_schedule_batch(sc.switching, sc.n_modes, n_steps, s, R, first_run)
 
     x = np.empty((R, n_steps + 1, n))
@@ -67,7 +68,7 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
             sigma[:, k], strategy[:, k] = st.mode, st.strategy
         if k == n_steps:
             break
-        ch = attacks.channel(sc.attack, xk, *draws.at(k))
+        ch = attacker.step(k, xk, sigma[:, k])
         xbar, sbar = control.hold(ch.delivered, ch.measured, sigma[:, k], xbar, sbar)
         if st is None:
             uk = control.feedback(sc.K, sbar, xbar)
@@ -78,3 +79,10 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
         alpha[:, k], beta[:, k] = ch.alpha, ch.beta
     return Trajectories(x=x, sigma=sigma, sigma_bar=sbar_all, u=u, alpha=alpha, beta=beta,
                         x_a=x_a, held=beta.copy(), strategy=strategy)
+
+
+def monitor_run(sc: Scenario, t: Trajectories) -> dict[str, np.ndarray]:
+    """What the controller-side monitor publishes for each simulated run: (R, N) per status field."""
+    delivered = ~t.beta
+    y = np.where(t.alpha[..., None], t.x_a, t.x[:, :-1])
+    return monitor.run(sc.monitor_spec(), sc.A, sc.B, delivered, y, t.sigma[:, :-1], t.u)

@@ -11,6 +11,8 @@ EVENTS = "/rsw/attacker/events"
 READY = "/rsw/ready"
 DIAGNOSTICS = "/rsw/diagnostics"
 APPLIED = "/rsw/plant/applied"  # real-time mode only: what the plant applied, deadline misses
+MONITOR = "/rsw/monitor/status"  # the online attack monitor's estimates, one per step
+ALARM = "/rsw/monitor/alarm"  # the monitor's alarms, raised or cleared (few)
 # header.frame_id of every message the loop's own nodes publish; analysis keeps only these,
 # so a rogue publisher's traffic (recorded, for forensics) never counts as a step of the run.
 FRAME_ID = "rsw"
@@ -29,8 +31,10 @@ PER_STEP = {
     MEASUREMENT: "rsw_msgs/msg/PlantState",
     CONTROL: "rsw_msgs/msg/ControlInput",
     EVENTS: "rsw_msgs/msg/AttackEvent",
+    MONITOR: "rsw_msgs/msg/MonitorStatus",
 }
-RECORDED = {**PER_STEP, APPLIED: "rsw_msgs/msg/PlantStep", DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
+RECORDED = {**PER_STEP, APPLIED: "rsw_msgs/msg/PlantStep", ALARM: "rsw_msgs/msg/MonitorAlarm",
+            DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
 # In real-time mode DoS really drops packets: measurement and control have no message for a
 # dropped step, and the plant's record of each step is on APPLIED instead.
 PER_STEP_REALTIME = {STATE: PER_STEP[STATE], EVENTS: PER_STEP[EVENTS], APPLIED: "rsw_msgs/msg/PlantStep"}
