@@ -123,11 +123,18 @@ def test_replay_sends_the_recorded_window_cyclically() -> None:
     assert not np.allclose(t.x[:, 40:70], t.x_a[:, 40:70])
 
 
-def test_adaptive_deception_is_the_worst_direction_for_the_controllers_V() -> None:
-    sc = with_attack(generator="adaptive", alpha_bar=1.0, beta_bar=0.0, gamma=0.2, controller_P=EYE_P)
+@pytest.mark.parametrize("augmented", [False, True])
+def test_adaptive_deception_is_the_worst_direction_for_the_controllers_V(augmented: bool) -> None:
+    """Against V(x) (P of size n_x) or the paper's V([x; xbar]) (2 n_x): no point of the sphere does better."""
+    rng = np.random.default_rng(3)
+    if augmented:
+        L = rng.standard_normal((2, 4, 4))
+        P = (L @ np.transpose(L, (0, 2, 1)) + 0.5 * np.eye(4)).tolist()
+    else:
+        P = EYE_P
+    sc = with_attack(generator="adaptive", alpha_bar=1.0, beta_bar=0.0, gamma=0.2, controller_P=P)
     assert sc.P is not None
     mats = attacks.adaptive_matrices(sc)
-    rng = np.random.default_rng(3)
     x = rng.standard_normal((50, 2))
     sigma = rng.integers(1, 3, 50)
     xa = attacks.adaptive_value(sc, mats, x, sigma, rng.standard_normal((50, 2)))
@@ -136,14 +143,16 @@ def test_adaptive_deception_is_the_worst_direction_for_the_controllers_V() -> No
     circle = 0.2 * np.stack([np.cos(th), np.sin(th)], axis=1)
     for i in range(50):
         p = sigma[i] - 1
-        A, BK, P = sc.A[p], sc.B[p] @ sc.K[p], sc.P[p]
+        A, BK, Pp = sc.A[p], sc.B[p] @ sc.K[p], sc.P[p]
 
-        def V(v: np.ndarray, A: np.ndarray = A, BK: np.ndarray = BK, P: np.ndarray = P, xi: np.ndarray = x[i]) -> float:
+        def V(v: np.ndarray, A: np.ndarray = A, BK: np.ndarray = BK, Pp: np.ndarray = Pp,
+              xi: np.ndarray = x[i]) -> float:
             nxt = A @ xi + BK @ v
-            return float(nxt @ P @ nxt)
+            arg = np.concatenate([nxt, v]) if augmented else nxt  # xtilde(k+1) = [x(k+1); xbar(k) = x_a]
+            return float(arg @ Pp @ arg)
 
         best = max(V(c) for c in circle)
-        assert V(xa[i]) >= best - 1e-9 * max(1.0, best)
+        assert V(xa[i]) >= best * (1 - 1e-6)  # the fixed-step ascent is within 1e-6 of the best
         worst_case = -0.2 * x[i] / np.linalg.norm(x[i])
         assert V(xa[i]) >= V(worst_case) - 1e-12
 

@@ -73,34 +73,47 @@ def _unit(v: Array) -> Array:
     return np.where((norm > 0.0)[..., None], out, e1)
 
 
-ADAPTIVE_ITERATIONS = 30
+ADAPTIVE_ITERATIONS = 50
 
 
-def adaptive_matrices(sc: Scenario) -> tuple[Array, Array]:
-    """(M_p, M_p^T P_p) with M_p = B_p K_p: the map from false state to next state, and the ascent's."""
-    assert sc.P is not None
-    M = np.einsum("pij,pjk->pik", sc.B, sc.K)
-    return M, np.transpose(M, (0, 2, 1)) @ sc.P
+def adaptive_matrices(sc: Scenario) -> tuple[Array, Array, Array]:
+    """(C_p, G_p, G_p^T P_p): the Lyapunov argument after a delivered false x_a is C_p x + G_p x_a.
 
-
-def adaptive_value(sc: Scenario, mats: tuple[Array, Array], x: Array, sigma: np.ndarray,
-                   direction: Array) -> Array:
-    """x_a on the sphere ||x_a|| = bound that (locally) maximizes V_p(A_p x + B_p K_p x_a), p = sigma.
-
-    The controller uses the false state as if true, so the next state is A_p x + B_p K_p x_a and the
-    attacker pushes it up the controller's own Lyapunov function. A convex quadratic is maximized on
-    the boundary of the ball; projected gradient ascent from the linear term's direction is monotone
-    for convex V and, with a fixed number of elementwise steps, bit-identical in every batch shape.
+    With P_p of size n_x, V is on the plant state: x(k+1) = A_p x + B_p K_p x_a, so C = A, G = B K.
+    With size 2 n_x it is the paper's V(xtilde), xtilde(k+1) = [x(k+1); xbar(k)] and xbar(k) = x_a,
+    so C = [A; 0] and G = [B K; I] (Theorem 1's certificate, as `rsw design --write` stores it).
     """
-    M, Mt_P = mats
+    assert sc.P is not None
+    n = sc.n_x
+    BK = np.einsum("pij,pjk->pik", sc.B, sc.K)
+    if sc.P.shape[-1] == n:
+        C, G = sc.A.copy(), BK
+    else:
+        zeros = np.zeros_like(sc.A)
+        C = np.concatenate([sc.A, zeros], axis=1)
+        G = np.concatenate([BK, np.broadcast_to(np.eye(n), sc.A.shape)], axis=1)
+    return C, G, np.transpose(G, (0, 2, 1)) @ sc.P
+
+
+def adaptive_value(sc: Scenario, mats: tuple[Array, Array, Array], x: Array, sigma: np.ndarray,
+                   direction: Array) -> Array:
+    """x_a on the sphere ||x_a|| = bound that (locally) maximizes the controller's next V, mode sigma.
+
+    The controller uses the false state as if true, so the next Lyapunov argument is C_p x + G_p x_a
+    (see adaptive_matrices) and the attacker pushes it up the controller's own Lyapunov function. A
+    convex quadratic is maximized on the boundary of the ball; projected gradient ascent from the
+    linear term's direction is monotone for convex V and, with a fixed number of elementwise steps,
+    bit-identical in every batch shape.
+    """
+    C, G, Gt_P = mats
     bound = sc.attack.bound
     idx = np.asarray(sigma) - 1
-    c = matvec(sc.A[idx], x)
-    grad0 = matvec(Mt_P[idx], c)
+    c = matvec(C[idx], x)
+    grad0 = matvec(Gt_P[idx], c)
     start = np.where((sqnorm(grad0) > 0.0)[..., None], grad0, direction)
     v = _unit(start) * bound
     for _ in range(ADAPTIVE_ITERATIONS):
-        g = matvec(Mt_P[idx], c + matvec(M[idx], v))
+        g = matvec(Gt_P[idx], c + matvec(G[idx], v))
         v = np.where((sqnorm(g) > 0.0)[..., None], _unit(g) * bound, v)
     return v
 

@@ -383,7 +383,10 @@ def from_dict(data: Any) -> Scenario:
     xbar0 = _vector(ctl["xbar0"], "controller.xbar0", n_x) if "xbar0" in ctl else np.zeros(n_x)
     P = None
     if "P" in ctl:
-        P = _per_mode(ctl["P"], "controller.P", m, n_x, n_x, "n_x x n_x matrix")
+        P = _per_mode(ctl["P"], "controller.P", m, None, None, "square matrix")
+        if P.shape[1] != P.shape[2] or P.shape[1] not in (n_x, 2 * n_x):
+            raise ScenarioError("controller.P", f"each P_p must be n_x x n_x (V on x) or 2n_x x 2n_x (V on "
+                                                f"[x; xbar], Theorem 1), n_x = {n_x}; got {P.shape[1]}x{P.shape[2]}")
         for i, pm in enumerate(P):
             if not np.allclose(pm, pm.T, rtol=1e-9, atol=1e-12) or np.linalg.eigvalsh((pm + pm.T) / 2).min() <= 0:
                 raise ScenarioError(f"controller.P[{i}]", "must be symmetric positive definite")

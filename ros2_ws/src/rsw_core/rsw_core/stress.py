@@ -1,0 +1,258 @@
+"""Does the guarantee hold? Monte Carlo under an attack model, beside Bernoulli at the same mean rates.
+
+The paper's psi bounds E||x(k)||^2 asymptotically for independent Bernoulli attacks with the
+design rates. `stress` runs the reference simulator under another model, then under the paper's
+Bernoulli model with that model's mean rates (nominal where the model defines one, else measured),
+with the same seed, and reports E||x(k)||^2 against psi, the fraction of runs whose tail exceeds
+psi, the worst run, what the attack actually did, and whether the online monitor noticed.
+Under the time law psi bounds the augmented state [x(k); xbar(k-1)] of Theorem 1, so that is
+what is compared (see bounded_sq).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rsw_core import scenario as scn
+from rsw_core.linalg import sqnorm
+from rsw_core.scenario import Scenario, ScenarioError
+from rsw_core.simulate import Trajectories, monitor_run, simulate
+
+MODELS = ("bernoulli", "gilbert_elliott", "budgeted", "replay", "adaptive")
+ATTACK_KEYS = {"alpha_bar", "beta_bar", "gamma", "generator", "bound_form"}
+TAIL_FRACTION = 0.25
+# Under the mixed law Theorem 3 claims asymptotic stability (psi = 0): a run "exceeds" when its tail
+# mean ||x||^2 is above this fraction of ||x0||^2.
+CONVERGED_FRACTION = 1e-6
+
+
+def parse_params(items: list[str]) -> dict[str, Any]:
+    """KEY=VALUE pairs; values are YAML scalars (5, 0.2, after_switch, null)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ScenarioError("--param", f"expected KEY=VALUE, got {item!r}")
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ScenarioError(f"--param {key}", f"value {value!r} is not a number or word") from None
+    return out
+
+
+def lyapunov_P(sc: Scenario) -> tuple[np.ndarray, str]:
+    """P_p for the adaptive deception: the scenario's controller.P, else Theorem 1's certificate for its K."""
+    if sc.P is not None:
+        return sc.P, "controller.P of the scenario"
+    from rsw_core import lmi
+
+    r = lmi.theorem1(sc, diagnose=False)
+    if not r.feasible or r.P is None:
+        raise ScenarioError("controller.P", "the adaptive deception needs the controller's P_p and Theorem 1 is "
+                                            f"infeasible for these gains ({r.status}); set controller.P")
+    return np.stack([(p + p.T) / 2 for p in r.P]), "Theorem 1 certificate for the scenario's gains"
+
+
+def with_model(sc: Scenario, model: str, params: dict[str, Any]) -> tuple[Scenario, list[str]]:
+    """The scenario under `model` with `params` (attack-level keys go to attack, the rest to the model)."""
+    if model not in MODELS:
+        raise ScenarioError("--attack", f"must be one of {', '.join(MODELS)}; got {model!r}")
+    data = sc.to_dict()
+    att = data["attack"]
+    notes: list[str] = []
+    model_params = {k: v for k, v in params.items() if k not in ATTACK_KEYS}
+    att.update({k: v for k, v in params.items() if k in ATTACK_KEYS})
+    if model in ("gilbert_elliott", "budgeted"):
+        att["dos"] = {"model": model, **model_params}
+    elif model == "replay":
+        att["deception"] = {"model": "replay", **model_params}
+        att.setdefault("dependent", False)
+    elif model_params:
+        bad = sorted(model_params)[0]
+        allowed = ", ".join(sorted(ATTACK_KEYS))
+        raise ScenarioError(f"--param {bad}", f"is not a parameter of model {model!r} (allowed: {allowed})")
+    if model == "adaptive":
+        att["generator"] = "adaptive"
+        P, source = lyapunov_P(sc)
+        data["controller"]["P"] = P.tolist()
+        notes.append(f"adaptive deception against V(x) = x^T P_p x from the {source}")
+    return scn.from_dict(data), notes
+
+
+def baseline(sc: Scenario, model_sc: Scenario, alpha: float, beta: float) -> Scenario:
+    """The paper's Bernoulli attacks with the given mean rates and the original scenario's generator."""
+    data = model_sc.to_dict()
+    att = data["attack"]
+    att.pop("dos", None)
+    att.pop("deception", None)
+    att["generator"] = sc.attack.generator if sc.attack.generator != "adaptive" else "ball"
+    if sc.attack.constant is not None:
+        att["constant"] = list(sc.attack.constant)
+    att["alpha_bar"], att["beta_bar"] = float(alpha), float(beta)
+    if att.get("dependent") and alpha + beta > 1.0:
+        att["dependent"] = False
+    return scn.from_dict(data)
+
+
+@dataclass(frozen=True)
+class Bound:
+    psi: float | None
+    threshold: float
+    source: str
+
+
+def designed_bound(sc: Scenario, psi: float | None = None) -> Bound:
+    """psi to test against: given, else stated, else Theorem 1 (time law) / 0 (mixed law, Theorem 3)."""
+    x0 = float(sqnorm(sc.x0))
+    if psi is not None:
+        return Bound(psi, psi, "--psi")
+    if sc.switching.law != "time":
+        return Bound(0.0, CONVERGED_FRACTION * x0, "Theorem 3 (asymptotic stability): threshold "
+                     f"{CONVERGED_FRACTION:g} ||x0||^2")
+    if "psi" in sc.stated:
+        return Bound(sc.stated["psi"], sc.stated["psi"], "stated.psi of the scenario")
+    from rsw_core import lmi
+
+    r = lmi.theorem1(sc, diagnose=False)
+    value = r.figures.get("psi") if r.feasible else None
+    if value is None:
+        return Bound(None, math.inf, f"Theorem 1 gives no psi for these gains ({r.status or 'infeasible'})")
+    return Bound(float(value), float(value), "Theorem 1 analysis of the scenario's gains at its design rates")
+
+
+def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
+    """What the attack did: mean rates, DoS burst lengths, the worst DoS count in any design window."""
+    beta, alpha = t.beta, t.alpha
+    padded = np.concatenate([np.zeros((beta.shape[0], 1), bool), beta, np.zeros((beta.shape[0], 1), bool)], axis=1)
+    d = np.diff(padded.astype(np.int8), axis=1)
+    lengths = np.flatnonzero(d.ravel() == -1) - np.flatnonzero(d.ravel() == 1)
+    out: dict[str, Any] = {
+        "dos_rate": float(beta.mean()), "deception_rate": float(alpha.mean()),
+        "deception_delivered_rate": float((alpha & ~beta).sum() / max(1, (~beta).sum())),
+        "dos_bursts": int(lengths.size), "mean_burst": float(lengths.mean()) if lengths.size else 0.0,
+        "max_burst": int(lengths.max()) if lengths.size else 0,
+        "max_x_a_norm": float(np.sqrt(sqnorm(t.x_a)[alpha].max())) if alpha.any() else 0.0,
+    }
+    dos = sc.attack.dos
+    if dos.model == "budgeted" and dos.window is not None:
+        w = dos.window
+        c = np.concatenate([np.zeros((beta.shape[0], 1)), np.cumsum(beta, axis=1)], axis=1)
+        out["max_dos_steps_per_window"] = int((c[:, w:] - c[:, :-w]).max()) if beta.shape[1] >= w else int(c[:, -1].max())
+    return out
+
+
+def bounded_sq(sc: Scenario, t: Trajectories) -> np.ndarray:
+    """(R, N+1) squared norm of what psi bounds: ||xtilde(k)||^2 = ||x(k)||^2 + ||xbar(k-1)||^2 (time law).
+
+    Theorem 1's V and psi live on the augmented state xtilde = [x(k); xbar(k-1)], so E||x(k)||^2
+    below psi would not show the bound holds; under the mixed law (psi = 0) it is ||x(k)||^2.
+    """
+    sq = sqnorm(t.x)
+    if sc.switching.law != "time":
+        return sq
+    out = np.empty_like(sq)
+    xbar = np.broadcast_to(sc.xbar0, t.x[:, 0].shape).copy()
+    out[:, 0] = sq[:, 0] + sqnorm(xbar)
+    for k in range(t.beta.shape[1]):
+        meas = np.where(t.alpha[:, k, None], t.x_a[:, k], t.x[:, k])
+        xbar = np.where(t.beta[:, k, None], xbar, meas)
+        out[:, k + 1] = sq[:, k + 1] + sqnorm(xbar)
+    return out
+
+
+def metrics(sq: np.ndarray, bound: Bound) -> dict[str, Any]:
+    n = sq.shape[1]
+    tail = max(1, int(round(TAIL_FRACTION * n)))
+    run_tail = sq[:, n - tail:].mean(axis=1)
+    ms = sq.mean(axis=0)
+    worst = int(np.argmax(run_tail))
+    exceed = run_tail > bound.threshold
+    p = float(exceed.mean())
+    half = 1.96 * math.sqrt(p * (1 - p) / len(run_tail)) if len(run_tail) else 0.0
+    return {
+        "tail_steps": tail,
+        "tail_ms": float(ms[n - tail:].mean()),
+        "max_ms_in_tail": float(ms[n - tail:].max()),
+        "final_ms": float(ms[-1]),
+        "bound_holds_in_mean": bool(ms[n - tail:].max() <= bound.threshold),
+        "runs_exceeding": int(exceed.sum()),
+        "fraction_exceeding": p,
+        "fraction_exceeding_ci95": [max(0.0, p - half), min(1.0, p + half)],
+        "worst_run": worst,
+        "worst_run_tail_ms": float(run_tail[worst]),
+        "worst_run_max_sq": float(sq[worst].max()),
+        "run_tail_ms_p50": float(np.percentile(run_tail, 50)),
+        "run_tail_ms_p95": float(np.percentile(run_tail, 95)),
+    }
+
+
+def monitor_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
+    """Would the online monitor have noticed? Fraction of runs with each alarm, and its final estimates."""
+    mon = monitor_run(sc, t)
+    alarm = mon["alarm"]
+    first = np.where((alarm & 1).any(axis=1), np.argmax(alarm & 1, axis=1), -1)
+    return {
+        "runs_with_dos_alarm": float(((alarm & 1) != 0).any(axis=1).mean()),
+        "runs_with_deception_alarm": float(((alarm & 2) != 0).any(axis=1).mean()),
+        "runs_with_bound_alarm": float(((alarm & 4) != 0).any(axis=1).mean()),
+        "median_first_dos_alarm_k": float(np.median(first[first >= 0])) if (first >= 0).any() else None,
+        "final_dos_rate_mean": float(np.nanmean(mon["dos_rate"][:, -1])),
+        "final_deception_rate_mean": float(np.nanmean(mon["deception_rate"][:, -1])),
+    }
+
+
+def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, steps: int | None = None,
+           psi: float | None = None, with_monitor: bool = True) -> dict[str, Any]:
+    """The model beside its Bernoulli twin: JSON-ready results plus the curves (under '_curves')."""
+    if steps is not None:
+        sc = sc.with_overrides(steps=steps)
+    if runs < 1:
+        raise ScenarioError("--runs", f"must be >= 1, got {runs}")
+    msc, notes = with_model(sc, model, params)
+    t = simulate(msc, runs=runs)
+    st = attack_stats(msc, t)
+    a_nom, b_nom = msc.attack.alpha_bar, msc.attack.beta_bar
+    if msc.attack.dos.model == "budgeted":
+        b_nom = st["dos_rate"]
+        notes.append(f"Bernoulli twin at the budgeted attack's measured DoS rate {b_nom:.4f}")
+    if msc.attack.deception.model == "replay":
+        a_nom = st["deception_rate"]
+        notes.append(f"Bernoulli twin at the replay's measured deception rate {a_nom:.4f} (bounded false data)")
+    bsc = baseline(sc, msc, a_nom, b_nom)
+    tb = simulate(bsc, runs=runs)
+    bound = designed_bound(sc, psi)
+    sq_m, sq_b = bounded_sq(msc, t), bounded_sq(bsc, tb)
+    res: dict[str, Any] = {
+        "scenario": sc.name, "law": sc.switching.law, "seed": sc.seed, "runs": runs, "steps": sc.steps,
+        "model": model, "params": params, "attack": msc.to_dict()["attack"],
+        "baseline_attack": bsc.to_dict()["attack"],
+        "design_rates": dict(zip(("alpha_bar", "beta_bar"), sc.design_rates, strict=True)),
+        "psi": bound.psi, "threshold": bound.threshold, "psi_source": bound.source,
+        "quantity": "E||xtilde(k)||^2, xtilde = [x(k); xbar(k-1)]" if sc.switching.law == "time" else "E||x(k)||^2",
+        "model_result": {**metrics(sq_m, bound), "attack": st},
+        "baseline_result": {**metrics(sq_b, bound), "attack": attack_stats(bsc, tb)},
+        "notes": notes,
+    }
+    if with_monitor:
+        res["model_result"]["monitor"] = monitor_stats(msc, t)
+        res["baseline_result"]["monitor"] = monitor_stats(bsc, tb)
+    res["_curves"] = {"k": np.arange(sc.steps + 1), "model_ms": sq_m.mean(axis=0), "baseline_ms": sq_b.mean(axis=0),
+                      "worst": sq_m[res["model_result"]["worst_run"]], "sample_time": sc.sample_time}
+    return res
+
+
+def verdict(res: dict[str, Any]) -> str:
+    """One line: does the bound hold in the mean, and in what fraction of runs does the tail exceed it."""
+    if res["psi"] is None:
+        return "no designed psi to test against"
+    m, b = res["model_result"], res["baseline_result"]
+    holds = "holds" if m["bound_holds_in_mean"] else "BREAKS"
+    q = "E||xtilde||^2" if res["law"] == "time" else "E||x||^2"
+    return (f"bound {holds} in the mean under {res['model']} (max {q} in the tail {m['max_ms_in_tail']:.4g} "
+            f"vs threshold {res['threshold']:.4g}); {100 * m['fraction_exceeding']:.1f}% of runs' tails exceed it "
+            f"(Bernoulli twin: {100 * b['fraction_exceeding']:.1f}%)")
