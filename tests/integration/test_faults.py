@@ -21,6 +21,7 @@ from integration.test_graph import arrays
 from rsw_bringup import inspect_run, launcher
 from rsw_core import scenario
 from rsw_core.simulate import simulate
+from rsw_graph import topics
 
 
 def children(pid: int) -> list[int]:
@@ -146,7 +147,7 @@ def test_four_runs_at_once_stay_isolated(tmp_path: Path) -> None:
     for s, r in enumerate(results):
         _, meta, summary = read_mcap_ros2(tmp_path / f"p{s}.mcap")
         assert json.loads(meta["rsw_run"]["run_id"]) == r["run_id"]
-        assert sum(summary.statistics.channel_message_counts.values()) == 4 * 1500 + 1
+        assert sum(summary.statistics.channel_message_counts.values()) == len(topics.PER_STEP) * 1500 + 1
         got = arrays(read_mcap_ros2(tmp_path / f"p{s}.mcap")[0])
         ref = simulate(scenario.load("example1").with_overrides(steps=1500, seed=s), runs=1)
         assert np.array_equal(got["x"], ref.x[0])

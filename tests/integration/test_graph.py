@@ -138,8 +138,9 @@ def test_attack_free_run_is_the_closed_loop(runs: dict[str, Path]) -> None:
 def test_same_seed_gives_identical_contents(runs: dict[str, Path]) -> None:
     a, b, c = (read_mcap_ros2(runs[k])[0] for k in ("a", "b", "inproc"))
     key = itemgetter("k")
-    for topic in a:
-        assert sorted(a[topic], key=key) == sorted(b[topic], key=key) == sorted(c[topic], key=key), topic
+    for topic in a:  # repr: the monitor's NaN (no estimate yet) must compare equal to itself
+        assert (repr(sorted(a[topic], key=key)) == repr(sorted(b[topic], key=key))
+                == repr(sorted(c[topic], key=key))), topic
 
 
 def test_file_is_self_describing_ros2_mcap(runs: dict[str, Path]) -> None:

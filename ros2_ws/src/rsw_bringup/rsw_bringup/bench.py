@@ -333,6 +333,12 @@ def _table(out: dict[str, Any]) -> str:
             if isinstance(v, dict) and "wall_s" in v:
                 lines.append(f"LMI {key:<30} compile {v['compile_s']:.3f} s  solve {v['solve_s']:.3f} s  "
                              f"wall {v['wall_s']:.3f} s  feasible {v.get('feasible')}")
+    st = out.get("stress")
+    if st:
+        for key, v in st.items():
+            if isinstance(v, dict):
+                lines.append(f"stress {key:<16} {st['runs']} x {st['steps']}: {v['with_monitor_s']:.2f} s "
+                             f"({v['without_monitor_s']:.2f} s without the monitor; goal {st['goal_s']:.0f} s)")
     for e in out["errors"]:
         lines.append(f"error: {e}")
     return "\n".join(lines)
@@ -438,8 +444,8 @@ def measure_parallel(steps: int, work: Path, n: int = 4) -> dict[str, Any]:
             "cpus": os.cpu_count(), "note": "seconds include start-up and discovery of each run"}
 
 
-SUITES = ("loop", "realtime", "lmi", "sim", "soak", "parallel")
-DEFAULT_SUITES = ("loop", "realtime", "lmi", "sim", "parallel")
+SUITES = ("loop", "realtime", "lmi", "sim", "stress", "soak", "parallel")
+DEFAULT_SUITES = ("loop", "realtime", "lmi", "sim", "stress", "parallel")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -501,6 +507,10 @@ def main(args: argparse.Namespace) -> int:
                 from rsw_bringup.bench_sim import sim_bench
 
                 attempt("sim", sim_bench)
+            if "stress" in suites:
+                from rsw_bringup.bench_sim import stress_bench
+
+                attempt("stress", stress_bench)
     except (INTERRUPTED, KeyboardInterrupt):
         print("rsw bench: interrupted; all nodes and ring workers stopped", file=sys.stderr)
         return 130
@@ -544,6 +554,7 @@ def main(args: argparse.Namespace) -> int:
         "realtime": (details.get("realtime") or [None])[0],
         "lmi_seconds": (details.get("lmi") or [None])[0],
         "simulator": (details.get("sim") or [None])[0],
+        "stress": (details.get("stress") or [None])[0],
         "soak": (details.get("soak") or [None])[0],
         "parallel": (details.get("parallel") or [None])[0],
         "machine": machine,

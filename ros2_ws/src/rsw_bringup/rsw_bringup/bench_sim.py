@@ -175,3 +175,30 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+STRESS_RUNS, STRESS_STEPS, STRESS_GOAL_S = 1000, 500, 60.0
+STRESS_CASES: dict[str, dict[str, Any]] = {
+    "bernoulli": {},
+    "gilbert_elliott": {"burst": 10},
+    "budgeted": {"window": 20, "max_intervals": 2, "max_steps": 10, "length": 5},
+    "replay": {"alpha_bar": 0.0, "record_from": 0, "window": 30, "start": 100},
+    "adaptive": {},
+}
+
+
+def stress_bench(name: str = SCENARIO) -> dict[str, Any]:
+    """`rsw stress` at 1,000 runs x 500 steps per attack model: wall seconds with and without the monitor."""
+    from rsw_core import stress
+
+    sc = scn.load(name)
+    out: dict[str, Any] = {"scenario": name, "runs": STRESS_RUNS, "steps": STRESS_STEPS, "goal_s": STRESS_GOAL_S}
+    for model, params in STRESS_CASES.items():
+        row = {}
+        for label, mon in (("with_monitor_s", True), ("without_monitor_s", False)):
+            t0 = time.perf_counter()
+            stress.stress(sc, model, params, runs=STRESS_RUNS, steps=STRESS_STEPS, with_monitor=mon)
+            row[label] = round(time.perf_counter() - t0, 3)
+        row["meets_goal"] = row["with_monitor_s"] <= STRESS_GOAL_S
+        out[model] = row
+    return out

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from rsw_bringup import compare, gallery, stress_cli, tools_cli
+from rsw_bringup import beyond, compare, gallery, stress_cli, tools_cli
 from rsw_core import design_cli
 from rsw_core import scenario as scn
 
@@ -190,6 +190,7 @@ def parser() -> argparse.ArgumentParser:
     design_cli.add_parsers(sub)
     compare.add_parser(sub)
     stress_cli.add_parser(sub)
+    beyond.add_parser(sub)
     tools_cli.add_parsers(sub)
     gallery.add_parser(sub)
 

@@ -381,12 +381,14 @@ def summarize(run: RunData) -> dict[str, Any]:
     counts = {t: run.counts.get(t, 0) for t in topics.RECORDED}
     counts.update(run.counts)
     distinct = {t: len(np.unique(run.column(t, "k"))) for t in (topics.STATE, topics.MEASUREMENT, topics.CONTROL,
-                                                                 topics.EVENTS)}
+                                                                 topics.EVENTS, topics.MONITOR)}
     mode = run.meta("mode", "lockstep")
     if mode == "realtime":  # dropped packets really are missing from measurement and control
         steps = min(distinct[topics.EVENTS], len(np.unique(run.column(topics.APPLIED, "k"))))
     else:
         steps = min(distinct[topics.CONTROL], distinct[topics.EVENTS], distinct[topics.MEASUREMENT])
+        if topics.MONITOR in run.counts:  # files from before the monitor have no such channel
+            steps = min(steps, distinct[topics.MONITOR])
     planned = run.meta("steps", sc.get("steps"))
     result_complete = _json_bool(run.result.get("complete"))
     complete = bool(not run.truncated and result_complete and planned is not None and steps == int(planned)

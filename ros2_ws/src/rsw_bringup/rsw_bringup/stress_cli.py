@@ -59,7 +59,8 @@ def report(res: dict[str, Any]) -> str:
              f"  psi = {_fmt(res['psi'])} ({res['psi_source']}); tail = last {m['tail_steps']} steps; "
              f"compared: {res['quantity']}"]
     lines += [f"  note: {n}" for n in res["notes"]]
-    rows = [("tail mean", "tail_ms"), ("max of the mean in tail", "max_ms_in_tail"), ("runs exceeding", "runs_exceeding"),
+    rows = [("tail mean", "tail_ms"), ("tail mean of ||x||^2", "plant_tail_ms"),
+            ("max of the mean in tail", "max_ms_in_tail"), ("runs exceeding", "runs_exceeding"),
             ("fraction exceeding", "fraction_exceeding"), ("worst run tail mean", "worst_run_tail_ms"),
             ("run tail p95", "run_tail_ms_p95")]
     lines.append(f"  {'':24} {res['model']:>16} {'bernoulli twin':>16}")

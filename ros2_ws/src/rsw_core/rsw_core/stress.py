@@ -142,7 +142,7 @@ def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
     if dos.model == "budgeted" and dos.window is not None:
         w = dos.window
         c = np.concatenate([np.zeros((beta.shape[0], 1)), np.cumsum(beta, axis=1)], axis=1)
-        out["max_dos_steps_per_window"] = int((c[:, w:] - c[:, :-w]).max()) if beta.shape[1] >= w else int(c[:, -1].max())
+        out["max_dos_steps_per_window"] = int((c[:, w:] - c[:, :-w]).max() if beta.shape[1] >= w else c[:, -1].max())
     return out
 
 
@@ -165,9 +165,10 @@ def bounded_sq(sc: Scenario, t: Trajectories) -> np.ndarray:
     return out
 
 
-def metrics(sq: np.ndarray, bound: Bound) -> dict[str, Any]:
+def metrics(sq: np.ndarray, bound: Bound, plant_sq: np.ndarray) -> dict[str, Any]:
+    """Tail figures of sq (what psi bounds) against the threshold; plant_sq = ||x(k)||^2 for reference."""
     n = sq.shape[1]
-    tail = max(1, int(round(TAIL_FRACTION * n)))
+    tail = max(1, round(TAIL_FRACTION * n))
     run_tail = sq[:, n - tail:].mean(axis=1)
     ms = sq.mean(axis=0)
     worst = int(np.argmax(run_tail))
@@ -177,6 +178,7 @@ def metrics(sq: np.ndarray, bound: Bound) -> dict[str, Any]:
     return {
         "tail_steps": tail,
         "tail_ms": float(ms[n - tail:].mean()),
+        "plant_tail_ms": float(plant_sq[:, n - tail:].mean()),
         "max_ms_in_tail": float(ms[n - tail:].max()),
         "final_ms": float(ms[-1]),
         "bound_holds_in_mean": bool(ms[n - tail:].max() <= bound.threshold),
@@ -234,8 +236,8 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
         "design_rates": dict(zip(("alpha_bar", "beta_bar"), sc.design_rates, strict=True)),
         "psi": bound.psi, "threshold": bound.threshold, "psi_source": bound.source,
         "quantity": "E||xtilde(k)||^2, xtilde = [x(k); xbar(k-1)]" if sc.switching.law == "time" else "E||x(k)||^2",
-        "model_result": {**metrics(sq_m, bound), "attack": st},
-        "baseline_result": {**metrics(sq_b, bound), "attack": attack_stats(bsc, tb)},
+        "model_result": {**metrics(sq_m, bound, sqnorm(t.x)), "attack": st},
+        "baseline_result": {**metrics(sq_b, bound, sqnorm(tb.x)), "attack": attack_stats(bsc, tb)},
         "notes": notes,
     }
     if with_monitor:
