@@ -114,7 +114,9 @@ def test_truncated_file_is_reported_not_raised(files: dict[str, Path], key: str)
     assert s["truncated"] is True and s["complete"] is False
     assert s["has_rsw_run"] is True
     assert 0 < s["steps"] < s["planned_steps"], "the complete chunks before the cut are read"
-    assert s["topics"]["/rsw/plant/control"] == s["steps"]
+    # a step counts when every per-step topic has it (the monitor's status comes last)
+    per_step = ("/rsw/controller/measurement", "/rsw/plant/control", "/rsw/attacker/events", "/rsw/monitor/status")
+    assert s["steps"] == min(s["topics"][t] for t in per_step)
 
 
 @pytest.mark.parametrize("key", ["cut", "killed"])

@@ -39,11 +39,32 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def attack_model_note(sc: scenario.Scenario) -> str:
+    """What the LMIs assume when the scenario's attacks are not the paper's Bernoulli ones."""
+    att, (a, b) = sc.attack, sc.design_rates
+    beyond = []
+    if att.dos.model == "gilbert_elliott":
+        beyond.append(f"bursty DoS (Gilbert-Elliott, mean {att.beta_bar}, mean burst {att.dos.burst:g})")
+    elif att.dos.model == "budgeted":
+        beyond.append(f"budgeted DoS (at most {att.dos.max_steps} of any {att.dos.window} steps)")
+    if att.deception.model == "replay":
+        beyond.append("replay (not bounded by gamma)")
+    if att.generator == "adaptive":
+        beyond.append("adaptive deception (within the bound, which the theorems cover)")
+    if not beyond:
+        return ""
+    return (f"the LMIs assume independent Bernoulli attacks at alpha_bar = {a}, beta_bar = {b}; this scenario's "
+            f"attacks are {', '.join(beyond)}: check them with `rsw stress`")
+
+
 def _report(r: lmi.Result, sc: scenario.Scenario) -> str:
     lines = [f"scenario {sc.name}: Theorem {r.theorem} ({r.form} form), solver {r.solver or '-'}, "
              f"status {r.status or '-'}, {r.seconds:.2f} s",
              "  parameters: " + ", ".join(f"{k}={_fmt(v)}" for k, v in r.params.items())]
     lines.append(f"  result: {'FEASIBLE (certified)' if r.feasible else 'INFEASIBLE'}")
+    note = attack_model_note(sc)
+    if note:
+        lines.append(f"  note: {note}")
     if r.K is not None:
         for p, k in enumerate(r.K):
             lines.append(f"  K_{p + 1} = {np.array2string(np.asarray(k), precision=4, separator=', ')}")
@@ -154,6 +175,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         obj = r.to_json()
         obj["scenario"] = sc.name
         obj["written"] = msgs
+        obj["attack_model_note"] = attack_model_note(sc) or None
         print(json.dumps(obj, indent=None))
     else:
         print(_report(r, sc))
