@@ -315,7 +315,10 @@ def render(d: dict[str, Any], figdir: Path, rel: str) -> str:
           f"{', '.join(map(str, LENGTHS))}: after switches {ratios_a}; random starts {ratios_r}. Why: the "
           "asynchronous loops A_p + B_p K_q of Example 3 are about as stable as the synchronous ones (radii "
           "above), so keeping the old gain after a switch costs little; the damage of a dropped packet is the "
-          "staleness of x̄, and placing the drops after switches is not the worst placement for this plant.", ""]
+          "staleness of x̄, and "
+          + ("placing the drops after switches does less harm than random placement of the same budget here."
+             if np.mean([_ratio(r, "plant_tail_ms") for r in ra]) < np.mean([_ratio(r, "plant_tail_ms") for r in rr])
+             else "placing the drops after switches does more harm than random placement of the same budget."), ""]
 
     # replay
     rp = d["ex3_replay"]
@@ -353,8 +356,10 @@ def render(d: dict[str, Any], figdir: Path, rel: str) -> str:
           f"**Verdict: the bound {'holds' if _holds([ad]) else 'breaks'}**; the adaptive attacker raises the "
           f"tail mean {_ratio(ad):.2g}x over false data uniform in the ball. Why: the bound is derived for the "
           "worst x_a with ||x_a|| <= gamma (the epsilon gamma^2 term), so a cleverer direction within the bound "
-          "is covered by the theorem, as it should be. The monitor flags it at the same rate as random false "
-          "data: every false packet disagrees with the model's prediction.", ""]
+          "is covered by the theorem, as it should be. Every false packet still disagrees with the model's "
+          "prediction, so the monitor's deception estimate sees the true rate; its alarm, which fires only "
+          f"when that rate exceeds the design rate, went off in {_pct(ad['model_result']['monitor']['runs_with_deception_alarm'])}"
+          f" of the runs (twin: {_pct(ad['baseline_result']['monitor']['runs_with_deception_alarm'])}).", ""]
 
     # example 2 mixed
     e2 = d["ex2_bursty"] + d["ex2_budgeted"] + d["ex2_replay"]
