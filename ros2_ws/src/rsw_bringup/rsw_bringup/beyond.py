@@ -358,8 +358,9 @@ def render(d: dict[str, Any], figdir: Path, rel: str) -> str:
           "worst x_a with ||x_a|| <= gamma (the epsilon gamma^2 term), so a cleverer direction within the bound "
           "is covered by the theorem, as it should be. Every false packet still disagrees with the model's "
           "prediction, so the monitor's deception estimate sees the true rate; its alarm, which fires only "
-          f"when that rate exceeds the design rate, went off in {_pct(ad['model_result']['monitor']['runs_with_deception_alarm'])}"
-          f" of the runs (twin: {_pct(ad['baseline_result']['monitor']['runs_with_deception_alarm'])}).", ""]
+          f"when that rate exceeds the design rate, went off in "
+          f"{_pct(ad['model_result']['monitor']['runs_with_deception_alarm'])} of the runs (twin: "
+          f"{_pct(ad['baseline_result']['monitor']['runs_with_deception_alarm'])}).", ""]
 
     # example 2 mixed
     e2 = d["ex2_bursty"] + d["ex2_budgeted"] + d["ex2_replay"]
