@@ -83,7 +83,7 @@ class MonitorStatus:
         return alarm_details(spec, self, kind)
 
 
-def wilson(successes: np.ndarray, n: np.ndarray, z: float) -> tuple[Array, Array]:
+def wilson(successes: np.ndarray, n: np.ndarray, z: float | Array) -> tuple[Array, Array]:
     """Wilson score interval of successes/n; it stays inside [0, 1] and is sane for p = 0 or 1."""
     n = np.asarray(n, np.float64)
     s, nn = np.where(n > 0, np.asarray(successes, np.float64), 0.0), np.maximum(n, 1.0)
@@ -113,9 +113,9 @@ def initial(spec: MonitorSpec, n_x: int, batch_shape: tuple[int, ...] = ()) -> M
                         tested=zero, flagged=zero, beyond=zero, ring_lost=ring, ring_tested=ring, ring_flagged=ring)
 
 
-def _put(ring: np.ndarray, idx: IntArray, value: np.ndarray) -> np.ndarray:
+def _put(ring: np.ndarray, slot: int, value: np.ndarray) -> np.ndarray:
     out = ring.copy()
-    np.put_along_axis(out, idx, value[..., None], axis=-1)
+    out[..., slot] = value
     return out
 
 
@@ -136,7 +136,8 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array, B: Array, delivered: np.
     # A flagged packet is ignored: the verified prediction is the true state and stays the anchor.
     anchor = np.where(flag[..., None], st.pred, y)
     pred = matvec(A[s], anchor) + matvec(B[s], np.asarray(u, np.float64))
-    idx = (st.slots % spec.window)[..., None]
+    # Every run of a batch has seen the same number of slots, so one ring position serves all.
+    idx = int(np.ravel(st.slots)[0]) % spec.window if np.size(st.slots) else 0
     new = MonitorState(pred=np.where(d[..., None], pred, st.pred), have=d, verified=testable & (st.verified | ok),
                        slots=st.slots + 1, lost=st.lost + ~d, tested=st.tested + test, flagged=st.flagged + flag,
                        beyond=st.beyond + beyond, ring_lost=_put(st.ring_lost, idx, ~d),
@@ -147,16 +148,20 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array, B: Array, delivered: np.
 def _status(spec: MonitorSpec, st: MonitorState, verdict: IntArray, residual: Array) -> MonitorStatus:
     n_w = np.minimum(st.slots, spec.window)
     lost_w, tested_w, flagged_w = (st.ring_lost.sum(-1), st.ring_tested.sum(-1), st.ring_flagged.sum(-1))
-    alarm = (np.where(_over(spec, st.lost, st.slots, spec.design_beta)
-                      | _over(spec, lost_w, n_w, spec.design_beta), ALARM_DOS, 0)
-             | np.where(_over(spec, st.flagged, st.tested, spec.design_alpha)
-                        | _over(spec, flagged_w, tested_w, spec.design_alpha), ALARM_DECEPTION, 0)
+    # One elementwise pass for all eight intervals (four estimates at z, four at alarm_z): the same
+    # floats as eight separate calls, at an eighth of the per-call overhead in the node's scalar case.
+    succ = np.stack([st.lost, lost_w, st.flagged, flagged_w])
+    size = np.stack([st.slots, n_w, st.tested, tested_w])
+    zs = np.array([spec.z] * 4 + [spec.alarm_z] * 4).reshape((8,) + (1,) * np.ndim(st.slots))
+    low, high = wilson(np.concatenate([succ, succ]), np.concatenate([size, size]), zs)
+    rate = _rate(succ, size)
+    design = np.array([spec.design_beta, spec.design_beta, spec.design_alpha, spec.design_alpha])
+    over = (size >= spec.min_samples) & (low[4:] > design.reshape((4,) + (1,) * np.ndim(st.slots)))
+    alarm = (np.where(over[0] | over[1], ALARM_DOS, 0) | np.where(over[2] | over[3], ALARM_DECEPTION, 0)
              | np.where(st.beyond >= 1, ALARM_BOUND, 0))
-    values = (verdict, residual, st.slots, st.lost, _rate(st.lost, st.slots), *wilson(st.lost, st.slots, spec.z),
-              _rate(lost_w, n_w), *wilson(lost_w, n_w, spec.z), st.tested, st.flagged,
-              _rate(st.flagged, st.tested), *wilson(st.flagged, st.tested, spec.z),
-              _rate(flagged_w, tested_w), *wilson(flagged_w, tested_w, spec.z), st.beyond, alarm.astype(np.int64),
-              n_w, tested_w)
+    values = (verdict, residual, st.slots, st.lost, rate[0], low[0], high[0], rate[1], low[1], high[1],
+              st.tested, st.flagged, rate[2], low[2], high[2], rate[3], low[3], high[3], st.beyond,
+              alarm.astype(np.int64), n_w, tested_w)
     return MonitorStatus(*(np.asarray(v) for v in values))
 
 
