@@ -341,7 +341,8 @@ def _write_index(out: Path, entries: list[tuple[str, str, str]], regen: str, sec
     for f, what, cmd in entries:
         lines.append(f"| [{f}]({f}) | {_cell(what)} | {_cell(cmd)} |")
     if others:
-        lines += ["", "Other figures in this folder, not made by the gallery (left untouched): "
+        lines += ["", "Other figures in this folder, not made by the gallery (left untouched; `beyond-*` come from "
+                  "`scripts/rsw beyond`, see ../BEYOND.md, `compare-*` from `scripts/rsw compare SCENARIO --plot`): "
                   + ", ".join(f"[{o}]({o})" for o in others) + "."]
     (out / "README.md").write_text("\n".join(lines) + "\n")
 
