@@ -121,3 +121,22 @@ def test_replay_beyond_the_bound_sets_the_bound_alarm(tmp_path: Path) -> None:
     assert (monitor.ALARM_BOUND, True) in kinds
     rows = monitor_rows(msgs)
     assert rows["verdict"][60] == monitor.VERDICT_FLAGGED and rows["verdict"][59] == monitor.VERDICT_CONSISTENT
+
+
+def test_monitor_estimates_converge_to_the_true_rates_over_a_long_graph_run(tmp_path: Path) -> None:
+    """4,000 steps through the graph: the recorded 95% intervals contain the true Bernoulli rates."""
+    path = write_scenario(tmp_path, "example3", {"alpha_bar": 0.2, "beta_bar": 0.15})
+    data = yaml.safe_load(path.read_text())
+    data["steps"] = 4000
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "long.mcap"
+    res = rsw("run", str(path), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(rsw("inspect", str(out), "--json").stdout)
+    m = summary["monitor"]
+    assert summary["complete"] and m["k"] == 3999
+    assert m["dos_ci95"][0] <= 0.15 <= m["dos_ci95"][1] and abs(m["dos_rate"] - 0.15) < 0.02
+    assert m["deception_ci95"][0] <= 0.2 <= m["deception_ci95"][1] and abs(m["deception_rate"] - 0.2) < 0.03
+    assert m["tested"] > 2000 and m["beyond_bound"] == 0
+    # the design rates are the attack's own here, so no alarm on the long-run estimates at the end
+    assert "dos_rate" not in m["alarm_now"] and "deception_rate" not in m["alarm_now"]
