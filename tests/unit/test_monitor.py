@@ -149,13 +149,12 @@ def test_dos_alarm_raised_above_design_and_rare_at_design() -> None:
         edges = [(k, e) for k, (a, b) in enumerate(itertools.pairwise(alarms)) for e in monitor.alarm_edges(a, b)]
         up = [k for k, e in edges if e == (monitor.ALARM_DOS, True)]
         down = [k for k, e in edges if e == (monitor.ALARM_DOS, False)]
-        # Not latched: it may flicker while the estimate crosses the threshold, then it stays raised.
-        assert len(up) == len(down) + 1 and all(d < 200 for d in down) and up[-1] < 200, (r, edges)
+        # Hysteresis: raised once on strong evidence, kept while the estimates stay above the design rate.
+        assert len(up) == 1 and not down and up[0] < 200, (r, edges)
         assert all(e[0] == monitor.ALARM_DOS for _, e in edges)
         raises.append(len(up))
     print(f"DoS alarm (true 0.3, design 0.1), 20 runs: raised {raises} times, first at step "
           f"{[int(np.argmax(a & monitor.ALARM_DOS)) for a in out['alarm']]}")
-    assert raises.count(1) >= 5
     first = int(np.argmax(out["alarm"][0] & monitor.ALARM_DOS))
     est, low, _, design = monitor.MonitorStatus(**{k: v[0, first] for k, v in out.items()}).alarm_evidence(
         sp, monitor.ALARM_DOS)

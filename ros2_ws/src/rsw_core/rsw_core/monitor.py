@@ -14,7 +14,7 @@ the monitor node (batch ()) and `run` on R trajectories give bit-identical numbe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -52,6 +52,7 @@ class MonitorState:
     ring_lost: np.ndarray  # (..., window) bool, slot k at k % window
     ring_tested: np.ndarray
     ring_flagged: np.ndarray
+    alarm: IntArray  # the alarm bits after the previous slot (hysteresis)
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,8 @@ def initial(spec: MonitorSpec, n_x: int, batch_shape: tuple[int, ...] = ()) -> M
     zero = np.zeros(batch_shape, np.int64)
     no = np.zeros(batch_shape, bool)
     return MonitorState(pred=np.zeros((*batch_shape, n_x)), have=no, verified=no, slots=zero, lost=zero,
-                        tested=zero, flagged=zero, beyond=zero, ring_lost=ring, ring_tested=ring, ring_flagged=ring)
+                        tested=zero, flagged=zero, beyond=zero, ring_lost=ring, ring_tested=ring, ring_flagged=ring,
+                        alarm=zero)
 
 
 def _put(ring: np.ndarray, slot: int, value: np.ndarray) -> np.ndarray:
@@ -141,8 +143,10 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array, B: Array, delivered: np.
     new = MonitorState(pred=np.where(d[..., None], pred, st.pred), have=d, verified=testable & (st.verified | ok),
                        slots=st.slots + 1, lost=st.lost + ~d, tested=st.tested + test, flagged=st.flagged + flag,
                        beyond=st.beyond + beyond, ring_lost=_put(st.ring_lost, idx, ~d),
-                       ring_tested=_put(st.ring_tested, idx, test), ring_flagged=_put(st.ring_flagged, idx, flag))
-    return new, _status(spec, new, verdict, np.where(testable, r, np.nan))
+                       ring_tested=_put(st.ring_tested, idx, test), ring_flagged=_put(st.ring_flagged, idx, flag),
+                       alarm=st.alarm)
+    status = _status(spec, new, verdict, np.where(testable, r, np.nan))
+    return replace(new, alarm=status.alarm), status
 
 
 def _status(spec: MonitorSpec, st: MonitorState, verdict: IntArray, residual: Array) -> MonitorStatus:
@@ -156,9 +160,14 @@ def _status(spec: MonitorSpec, st: MonitorState, verdict: IntArray, residual: Ar
     low, high = wilson(np.concatenate([succ, succ]), np.concatenate([size, size]), zs)
     rate = _rate(succ, size)
     design = np.array([spec.design_beta, spec.design_beta, spec.design_alpha, spec.design_alpha])
-    over = (size >= spec.min_samples) & (low[4:] > design.reshape((4,) + (1,) * np.ndim(st.slots)))
-    alarm = (np.where(over[0] | over[1], ALARM_DOS, 0) | np.where(over[2] | over[3], ALARM_DECEPTION, 0)
-             | np.where(st.beyond >= 1, ALARM_BOUND, 0))
+    design = design.reshape((4,) + (1,) * np.ndim(st.slots))
+    over = (size >= spec.min_samples) & (low[4:] > design)
+    # Hysteresis: raised on strong evidence (the alarm_z lower bound above the design rate),
+    # cleared only when neither the cumulative nor the window estimate is above it any more.
+    above = rate > design  # NaN (no samples) is not above
+    raised = np.where(over[0] | over[1], ALARM_DOS, 0) | np.where(over[2] | over[3], ALARM_DECEPTION, 0)
+    held = (np.where(above[0] | above[1], ALARM_DOS, 0) | np.where(above[2] | above[3], ALARM_DECEPTION, 0)) & st.alarm
+    alarm = raised | held | np.where(st.beyond >= 1, ALARM_BOUND, 0)
     values = (verdict, residual, st.slots, st.lost, rate[0], low[0], high[0], rate[1], low[1], high[1],
               st.tested, st.flagged, rate[2], low[2], high[2], rate[3], low[3], high[3], st.beyond,
               alarm.astype(np.int64), n_w, tested_w)
