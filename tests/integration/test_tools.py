@@ -162,7 +162,7 @@ def test_plot_writes_pngs(files: dict[str, Path], tmp_path: Path) -> None:
         res = tools("plot", str(files[key]), "--out", str(tmp_path / key))
         assert res.returncode == 0, res.stderr
         pngs = [Path(p) for p in res.stdout.split()]
-        assert len(pngs) == 3
+        assert len(pngs) == 4 and pngs[-1].name.endswith("-monitor.png")  # modes, norm, states, monitor
         for p in pngs:
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
 

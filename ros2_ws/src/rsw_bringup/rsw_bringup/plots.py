@@ -39,7 +39,7 @@ def _title(s: dict[str, Any]) -> str:
 
 
 def plot_run(path: str | Path, outdir: str | Path, logy: bool = True) -> list[Path]:
-    """Write <stem>-modes.png, <stem>-norm.png, <stem>-states.png into outdir; returns their paths."""
+    """Write <stem>-modes.png, -norm.png, -states.png (and -monitor.png when recorded) into outdir."""
     from rsw_bringup.inspect_run import inspect_columns
 
     s, run = inspect_columns(path)
@@ -108,7 +108,36 @@ def plot_run(path: str | Path, outdir: str | Path, logy: bool = True) -> list[Pa
         ax.set_title(f"State trajectories: {_title(s)}")
         ax.legend(loc="upper right", framealpha=0.9)
         paths.append(_save(fig, out / f"{stem}-states.png", plt))
+
+        # (4) the online monitor's estimates, when the file has them
+        mon = run.topics.get(topics.MONITOR, {})
+        if len(mon.get("k", ())) and s.get("monitor"):
+            paths.append(_plot_monitor(mon, s, stem, out, dt, plt))
     return paths
+
+
+def _plot_monitor(mon: dict[str, np.ndarray], s: dict[str, Any], stem: str, out: Path, dt: float, plt: Any) -> Path:
+    """DoS and deception estimates with 95% intervals, the design rates and the alarms raised."""
+    m = s["monitor"]
+    t = mon["k"] * dt
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True)
+    for ax, key, design, col, name in ((axes[0], "dos", m["design_beta_bar"], C_DOS, "DoS rate"),
+                                       (axes[1], "deception", m["design_alpha_bar"], C_DEC, "deception rate")):
+        ax.fill_between(t, mon[f"{key}_low"], mon[f"{key}_high"], color=col, alpha=0.18, linewidth=0,
+                        label="95% interval")
+        ax.plot(t, mon[f"{key}_rate"], color=col, label="cumulative estimate")
+        ax.plot(t, mon[f"{key}_window_rate"], color=col, alpha=0.45, linewidth=0.8, label="window estimate")
+        if design is not None:
+            ax.axhline(float(design), color=C_PSI, linestyle="--", label=f"design {float(design):g}")
+        kind = "dos_rate" if key == "dos" else "deception_rate"
+        for j, a in enumerate(a for a in m["alarms"] if a["kind"] == kind and a["raised"]):
+            ax.axvline(a["k"] * dt, color="k", linewidth=0.8, label="alarm raised" if j == 0 else None)
+        ax.set_ylim(0.0, 1.0)
+        ax.set_ylabel(name)
+        ax.legend(loc="upper right", fontsize=8.5, framealpha=0.9, ncols=2)
+    axes[0].set_title(f"Online attack monitor: {_title(s)}")
+    axes[1].set_xlabel(f"time t = k·T  [s]   (T = {dt:g} s)")
+    return _save(fig, out / f"{stem}-monitor.png", plt)
 
 
 def plot_mc(aggregate: dict[str, Any], outdir: str | Path, logy: bool = True) -> list[Path]:
