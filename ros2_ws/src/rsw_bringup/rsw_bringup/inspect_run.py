@@ -28,6 +28,7 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from rsw_core.monitor import ALARM_NAMES
 from rsw_graph import topics
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -424,9 +425,6 @@ def summarize(run: RunData) -> dict[str, Any]:
         **_timing(run, mode),
         "monitor": _monitor(run, sc),
     }
-
-
-ALARM_NAMES = {1: "dos_rate", 2: "deception_rate", 4: "deception_bound"}
 
 
 def _monitor(run: RunData, sc: dict[str, Any]) -> dict[str, Any] | None:

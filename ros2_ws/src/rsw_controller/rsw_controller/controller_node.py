@@ -33,8 +33,6 @@ def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str
 
 
 MONITOR_FIELDS = [f for f in MonitorStatus.get_fields_and_field_types() if f not in ("header", "k")]
-ALARM_NAMES = {monitor.ALARM_DOS: "dos_rate", monitor.ALARM_DECEPTION: "deception_rate",
-               monitor.ALARM_BOUND: "deception_bound"}
 
 
 class ControllerNode(LoopNode):
@@ -47,7 +45,6 @@ class ControllerNode(LoopNode):
         self._pub = self.create_publisher(ControlInput, topics.CONTROL, topics.DATA_QOS)
         self.mon_spec = sc.monitor_spec()
         self.mon = monitor.initial(self.mon_spec, sc.n_x)
-        self.alarm = 0
         self._mon_pub = self.create_publisher(MonitorStatus, topics.MONITOR, topics.DATA_QOS)
         self._alarm_pub = self.create_publisher(MonitorAlarm, topics.ALARM, topics.DATA_QOS)
         self.expect_subscribers(self._mon_pub, 0, by_recorder=True)
@@ -87,6 +84,7 @@ class ControllerNode(LoopNode):
     def _observe(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
         """One step of the monitor; its status every step, an alarm message when a bit changes."""
         sc = self.scenario
+        before = int(self.mon.alarm)
         self.mon, st = monitor.step(self.mon_spec, self.mon, sc.A, sc.B, np.bool_(delivered), y, np.int64(mode), u)
         out = MonitorStatus()
         stamp(out.header, k, self.dt_ns)
@@ -95,14 +93,13 @@ class ControllerNode(LoopNode):
             value = getattr(st, name)
             setattr(out, name, float(value) if value.dtype.kind == "f" else int(value))
         self._mon_pub.publish(out)
-        now = int(st.alarm)
-        for kind, raised in monitor.alarm_edges(self.alarm, now):
+        for kind, raised in monitor.alarm_edges(before, int(st.alarm)):
             est, low, high, design = monitor.alarm_details(self.mon_spec, st, kind)
             al = MonitorAlarm(k=k, kind=kind, raised=raised, estimate=float(est), low=float(low), high=float(high),
                               design=float(design))
             stamp(al.header, k, self.dt_ns)
             self._alarm_pub.publish(al)
-            self.get_logger().warning(f"monitor alarm {ALARM_NAMES[kind]} {'raised' if raised else 'cleared'} at "
+            what = "raised" if raised else "cleared"
+            self.get_logger().warning(f"monitor alarm {monitor.ALARM_NAMES[kind]} {what} at "
                                       f"k={k}: estimate {float(est):.4g} [{float(low):.4g}, {float(high):.4g}] "
                                       f"vs design {design:.4g}")
-        self.alarm = now

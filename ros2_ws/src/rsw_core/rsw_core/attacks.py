@@ -51,16 +51,22 @@ def draw_batch(seed: int, runs: int, steps: int, n_x: int, first_run: int = 0) -
                        np.stack([p.radius for p in parts]))
 
 
+def alpha_flag(spec: AttackSpec, uniform: Array) -> BoolArray:
+    """alpha(k) of the Bernoulli deception."""
+    return uniform[..., 0] < spec.alpha_bar
+
+
+def beta_flag(spec: AttackSpec, uniform: Array) -> BoolArray:
+    """beta(k) of the Bernoulli DoS; dependent attacks take the slice of alpha's uniform above alpha_bar."""
+    if spec.dependent:
+        u0 = uniform[..., 0]
+        return (u0 >= spec.alpha_bar) & (u0 < spec.alpha_bar + spec.beta_bar)
+    return uniform[..., 1] < spec.beta_bar
+
+
 def flags(spec: AttackSpec, uniform: Array) -> tuple[BoolArray, BoolArray]:
     """Return (alpha(k), beta(k)). Dependent attacks split one uniform so they never coincide."""
-    u0 = uniform[..., 0]
-    if spec.dependent:
-        alpha = u0 < spec.alpha_bar
-        beta = (u0 >= spec.alpha_bar) & (u0 < spec.alpha_bar + spec.beta_bar)
-    else:
-        alpha = u0 < spec.alpha_bar
-        beta = uniform[..., 1] < spec.beta_bar
-    return alpha, beta
+    return alpha_flag(spec, uniform), beta_flag(spec, uniform)
 
 
 def _unit(v: Array) -> Array:
@@ -177,7 +183,7 @@ class BernoulliDos:
         self.spec = sc.attack
 
     def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
-        return flags(self.spec, uniform)[1]
+        return beta_flag(self.spec, uniform)
 
 
 def gilbert_elliott_probs(beta_bar: float, burst: float) -> tuple[float, float]:
@@ -266,7 +272,7 @@ class BernoulliDeception:
     def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
              radius: Array) -> tuple[BoolArray, Array]:
         spec = self.sc.attack
-        alpha = flags(spec, uniform)[0]
+        alpha = alpha_flag(spec, uniform)
         if self.mats is not None:
             return alpha, adaptive_value(self.sc, self.mats, x, sigma, direction)
         return alpha, deception_value(spec, x, direction, radius)

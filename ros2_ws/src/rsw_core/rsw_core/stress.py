@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rsw_core import control
 from rsw_core import scenario as scn
 from rsw_core.linalg import sqnorm
 from rsw_core.scenario import Scenario, ScenarioError
@@ -155,13 +156,14 @@ def bounded_sq(sc: Scenario, t: Trajectories) -> np.ndarray:
     sq = sqnorm(t.x)
     if sc.switching.law != "time":
         return sq
-    out = np.empty_like(sq)
+    out = sq.copy()
     xbar = np.broadcast_to(sc.xbar0, t.x[:, 0].shape).copy()
-    out[:, 0] = sq[:, 0] + sqnorm(xbar)
-    for k in range(t.beta.shape[1]):
-        meas = np.where(t.alpha[:, k, None], t.x_a[:, k], t.x[:, k])
-        xbar = np.where(t.beta[:, k, None], xbar, meas)
-        out[:, k + 1] = sq[:, k + 1] + sqnorm(xbar)
+    sbar = t.sigma[:, 0].copy()
+    out[:, 0] += sqnorm(xbar)
+    for k in range(t.beta.shape[1]):  # replay the controller's hold (eq. 3) on the recorded channel
+        measured = np.where(t.alpha[:, k, None], t.x_a[:, k], t.x[:, k])
+        xbar, sbar = control.hold(~t.beta[:, k], measured, t.sigma[:, k], xbar, sbar)
+        out[:, k + 1] += sqnorm(xbar)
     return out
 
 
