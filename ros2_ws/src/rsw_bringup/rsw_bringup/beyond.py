@@ -188,11 +188,7 @@ def fig_monitor(path: Path, d: dict[str, Any]) -> None:
 
 
 def _g(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    return str(v)
+    return stress_cli.fmt_value(v, 3)
 
 
 def _pct(v: float) -> str:

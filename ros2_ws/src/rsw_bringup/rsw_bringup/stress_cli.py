@@ -48,8 +48,12 @@ def _params(p: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items())
 
 
-def _fmt(v: Any) -> str:
-    return "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+def fmt_value(v: Any, digits: int = 4) -> str:
+    """A table cell: '-' for None, floats to `digits` significant digits, anything else as is."""
+    return "-" if v is None else (f"{v:.{digits}g}" if isinstance(v, float) else str(v))
+
+
+_fmt = fmt_value
 
 
 def report(res: dict[str, Any]) -> str:

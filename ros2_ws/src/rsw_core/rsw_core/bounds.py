@@ -10,6 +10,13 @@ import numpy as np
 from rsw_core.linalg import Array
 
 
+def alpha_given_delivery(alpha: float, beta: float, dependent: bool) -> float:
+    """P(alpha = 1 | beta = 0): the deception rate among delivered packets (Psi_p; the monitor's reference)."""
+    if not dependent:
+        return alpha
+    return alpha / (1.0 - beta) if beta < 1.0 else 0.0
+
+
 def c_factor(beta_bar: float, rho_s: float, rho_u: float) -> float:
     """c = beta_bar (1 + rho_u) / (1 - rho_s); Theorem 1 needs c < 1."""
     return beta_bar * (1.0 + rho_u) / (1.0 - rho_s)

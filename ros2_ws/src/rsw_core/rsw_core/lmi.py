@@ -23,6 +23,7 @@ import cvxpy as cp
 import numpy as np
 
 from rsw_core import bounds
+from rsw_core.bounds import alpha_given_delivery
 from rsw_core.linalg import Array
 from rsw_core.scenario import Scenario, ScenarioError
 
@@ -45,13 +46,6 @@ def sync_weights(alpha: float, beta: float, dependent: bool) -> dict[tuple[float
     if dependent:
         return {OUT_CLEAN: 1.0 - alpha - beta, OUT_DECEIVED: alpha, OUT_DOS: beta}
     return {OUT_CLEAN: (1.0 - alpha) * (1.0 - beta), OUT_DECEIVED: alpha * (1.0 - beta), OUT_DOS: beta}
-
-
-def alpha_given_delivery(alpha: float, beta: float, dependent: bool) -> float:
-    """P(alpha = 1 | beta = 0): the deception rate at the first delivered packet (Psi_p)."""
-    if not dependent:
-        return alpha
-    return alpha / (1.0 - beta) if beta < 1.0 else 0.0
 
 
 # ---------------------------------------------------------------- closed-loop maps

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rsw_core.bounds import alpha_given_delivery
 from rsw_core.linalg import Array
 from rsw_core.monitor import MonitorSpec
 from rsw_core.supervisor import SupervisorSpec
@@ -161,9 +162,9 @@ class Scenario:
     def monitor_spec(self) -> MonitorSpec:
         """The online monitor's reference: the design rates (deception among delivered packets)."""
         a, b = self.design_rates
-        a_deliv = a / (1.0 - b) if self.attack.dependent and b < 1.0 else a
         mp = self.monitor
-        return MonitorSpec(design_alpha=min(1.0, a_deliv), design_beta=b, bound=self.attack.bound,
+        a_deliv = alpha_given_delivery(a, b, self.attack.dependent)
+        return MonitorSpec(design_alpha=a_deliv, design_beta=b, bound=self.attack.bound,
                            window=mp.window, z=mp.z, alarm_z=mp.alarm_z, min_samples=mp.min_samples, tol=mp.tol)
 
     def supervisor_spec(self) -> SupervisorSpec | None:
