@@ -8,11 +8,14 @@ setup:
 demo: setup
 	@scripts/rsw run example1
 
+# ruff, then mypy over every package (strict for the ROS-free core; see mypy.ini).
+LINT = python -m ruff check . && python -m mypy ros2_ws/src/rsw_*/rsw_*
+
 test: setup
-	@source scripts/env.sh && python -m ruff check . && python -m pytest -q tests
+	@source scripts/env.sh && $(LINT) && python -m pytest -q tests
 
 lint: setup
-	@source scripts/env.sh && python -m ruff check .
+	@source scripts/env.sh && $(LINT)
 
 bench: setup
 	@scripts/rsw bench

@@ -31,12 +31,29 @@ fi
 if [ ! -f "$venv/.rsw-cmake-fixed" ]; then
   inc="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
   npinc="$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')"
-  grep -rlE '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null | while read -r f; do
+  # grep finds nothing once the files are fixed (e.g. after a requirements change): not an error.
+  { grep -rlE '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null || true; } | while read -r f; do
     sed -i \
       -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#${npinc}#g" \
       -e "s#/opt/python/cp311-cp311/include/python3.11#${inc}#g" "$f"
   done
   touch "$venv/.rsw-cmake-fixed"
+fi
+
+# `rsw report` inlines uPlot from the pinned npm package in web/ (package-lock.json fixes it).
+web_hash="$(cat web/package.json web/package-lock.json | sha256sum | cut -c1-16)"
+if [ "$(cat web/node_modules/.rsw-web 2>/dev/null || true)" != "$web_hash" ]; then
+  if command -v npm > /dev/null; then
+    echo "[bootstrap] installing the report's charting library (npm ci in web/)"
+    if ! (cd web && npm ci --no-audit --no-fund --loglevel=error > "$venv/rsw-npm.log" 2>&1); then
+      tail -20 "$venv/rsw-npm.log" >&2
+      echo "[bootstrap] npm ci in web/ failed (full log: $venv/rsw-npm.log)" >&2
+      exit 1
+    fi
+    echo "$web_hash" > web/node_modules/.rsw-web
+  else
+    echo "[bootstrap] warning: npm not found: \`rsw report\` needs Node.js and npm (Debian: apt-get install npm)" >&2
+  fi
 fi
 
 src_hash="$(find ros2_ws/src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' -o -name 'resource' -o -path '*/resource/*' \) -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-16)"

@@ -12,6 +12,7 @@ from rosbags.highlevel import AnyReader
 
 FIELDS = {
     "/rsw/plant/state": ("k", "x", "mode", "strategy"),
+    "/rsw/plant/sensor": ("k", "x", "mode", "strategy"),
     "/rsw/controller/measurement": ("k", "x", "mode", "strategy"),
     "/rsw/plant/control": ("k", "u", "controller_mode", "held"),
     "/rsw/attacker/events": ("k", "deception", "dos", "x_a"),
@@ -21,6 +22,7 @@ FIELDS = {
                             "deception_window_low", "deception_window_high", "beyond_bound", "alarm",
                             "window_slots", "window_tested"),
     "/rsw/monitor/alarm": ("k", "kind", "raised", "estimate", "low", "high", "design"),
+    "/rsw/detector/status": ("k", "tested", "z", "statistic", "defined", "alarm", "threshold"),
 }
 
 
@@ -53,7 +55,9 @@ def read_mcap_ros2(path: Path) -> tuple[dict[str, list[dict[str, Any]]], dict[st
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _s, channel, _m, decoded in reader.iter_decoded_messages(log_time_order=False):
             if channel.topic in FIELDS:
-                out[channel.topic].append(_plain(decoded, channel.topic))
+                row = _plain(decoded, channel.topic)
+                row["origin"] = channel.metadata.get("rsw_origin", "own")  # the recorder's mark (rsw_graph.origin)
+                out[channel.topic].append(row)
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         summary = reader.get_summary()
     return out, meta, summary

@@ -12,6 +12,7 @@ import math
 import time
 
 import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rsw_graph import topics
 from rsw_msgs.msg import ControlInput, PlantState
@@ -20,13 +21,19 @@ from rsw_msgs.msg import ControlInput, PlantState
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--best-effort", action="store_true", help="offer BEST_EFFORT (the loop's readers never match)")
+    ap.add_argument("--namespace", default=topics.NAMESPACE)
     args = ap.parse_args()
+    qos = topics.DATA_QOS
+    if args.best_effort:
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
     rclpy.init()
-    node = rclpy.create_node("rogue")
-    meas = node.create_publisher(PlantState, topics.MEASUREMENT, topics.DATA_QOS)
-    ctl = node.create_publisher(ControlInput, topics.CONTROL, topics.DATA_QOS)
+    node = rclpy.create_node("rogue", namespace=args.namespace)
+    meas = node.create_publisher(PlantState, topics.relative(topics.MEASUREMENT), qos)
+    ctl = node.create_publisher(ControlInput, topics.relative(topics.CONTROL), qos)
     latest = [-1]
-    node.create_subscription(PlantState, topics.STATE, lambda m: latest.__setitem__(0, m.k), topics.DATA_QOS)
+    node.create_subscription(PlantState, topics.relative(topics.STATE), lambda m: latest.__setitem__(0, m.k),
+                             topics.DATA_QOS)
     deadline = time.monotonic() + 30
     while latest[0] < 20 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -17,8 +19,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from integration.readers import read_mcap_ros2
+from integration.test_fault_matrix import steps_recorded
 from integration.test_graph import arrays
-from rsw_bringup import inspect_run, launcher
+from rsw_analysis import inspect_run
+from rsw_bringup import launcher, shm
 from rsw_core import scenario
 from rsw_core.simulate import simulate
 from rsw_graph import topics
@@ -44,31 +48,65 @@ def alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
-def start_long_run(out: Path, steps: int = 200_000, *extra: str) -> subprocess.Popen[str]:
-    """Start a long run and return once its nodes are up and at least two chunks are on disk."""
-    proc = subprocess.Popen([str(RSW), "run", "example3", "--steps", str(steps), "--out", str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    deadline = time.monotonic() + 60
+def shm_of(pids: list[int]) -> set[str]:
+    """The Fast DDS files these processes map or hold open: their run's own files."""
+    names: set[str] = set()
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            for line in Path(f"/proc/{pid}/maps").read_text().splitlines():
+                if "/dev/shm/" in line and "fastrtps" in line:
+                    names.add(line.rsplit("/", 1)[-1])
+        with contextlib.suppress(OSError):
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                with contextlib.suppress(OSError):
+                    target = os.readlink(fd)
+                    if target.startswith("/dev/shm/") and "fastrtps" in target:
+                        names.add(target.rsplit("/", 1)[-1])
+    return names
+
+
+def start_long_run(out: Path, steps: int = 200_000, *extra: str, rsw_cmd: Path = RSW,
+                   min_bytes: int = 600_000) -> subprocess.Popen[str]:
+    """Start a long run and return once its nodes are up and min_bytes (two chunks) are on disk."""
+    proc = subprocess.Popen([str(rsw_cmd), "run", "example3", "--steps", str(steps), "--out", str(out), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=rsw_cmd.parents[1])
+    deadline = time.monotonic() + 120
     while len(children(proc.pid)) < 4 and time.monotonic() < deadline:
         time.sleep(0.05)
     # The recorder writes 256 KiB chunks and flushes every 0.5 s: wait for real progress, not a
     # fixed time, so a loaded machine cannot make the run look empty.
-    while (not out.exists() or out.stat().st_size < 600_000) and time.monotonic() < deadline:
+    while (not out.exists() or out.stat().st_size < min_bytes) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert out.exists() and out.stat().st_size >= 600_000, "the long run made no progress in 60 s"
+    if not (out.exists() and out.stat().st_size >= min_bytes):
+        proc.send_signal(signal.SIGINT)  # never leave a 200,000-step run behind
+        proc.communicate(timeout=60)
+        raise AssertionError("the long run made no progress in 120 s")
     return proc
+
+
+def free_domain() -> int:
+    """A domain id outside the launcher's pool that no rsw run holds now: a fixed one would make
+    this test fail whenever the same test runs from another checkout at the same time."""
+    for dom in random.sample(range(1, 101), 100):
+        with contextlib.suppress(launcher.RunError), launcher.domain_lease(dom):
+            return dom
+    raise AssertionError("every domain id in 1..100 is leased")
 
 
 def test_rogue_publisher_is_rejected_counted_and_recorded(tmp_path: Path) -> None:
     out = tmp_path / "rogue.mcap"
-    dom = 61
+    dom = free_domain()
     run = subprocess.Popen([str(RSW), "run", "example3", "--steps", "4000", "--out", str(out), "--json",
                             "--domain-id", str(dom)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True, cwd=ROOT)
+    # The rogue's burst must meet running nodes: a fresh clone's first run can take seconds to start.
+    deadline = time.monotonic() + 120
+    while steps_recorded(children(run.pid)) < 50 and time.monotonic() < deadline and run.poll() is None:
+        time.sleep(0.1)
     env = launcher.ros_env(dom)
     rogue = subprocess.run([sys.executable, str(Path(__file__).with_name("rogue.py")), "--seconds", "2"],
                            env=env, capture_output=True, text=True, timeout=60)
-    _, stderr = run.communicate(timeout=120)
+    _, stderr = run.communicate(timeout=300)
     assert run.returncode == 0, stderr
     assert "rogue sent" in rogue.stdout, rogue.stderr
     msgs, meta, _ = read_mcap_ros2(out)
@@ -81,17 +119,22 @@ def test_rogue_publisher_is_rejected_counted_and_recorded(tmp_path: Path) -> Non
     reasons = {(st.name, st.values[0].value) for d in diags for st in d.status}
     assert ("rsw_controller", "/rsw/controller/measurement") in reasons
     assert ("rsw_plant", "/rsw/plant/control") in reasons
+    # Issue 21: without the run's origin tag they are foreign before any content check (those
+    # are unit-tested: validate_control / validate_measurement), counted and recorded apart.
     text = " ".join(st.message for d in diags for st in d.status)
-    for why in ("out of order", "not finite", "length"):
-        assert why in text, why
+    assert "foreign messages ignored" in text
     assert json.loads(meta["rsw_result"]["complete"]) is True
+    # What of the rogue's 2 s burst reached the recorder before the rogue exited varies (test_hostile
+    # checks the recording of foreign traffic); whatever it holds, inspect counts it the same.
+    foreign = json.loads(meta["rsw_result"].get("foreign", "{}"))
+    assert inspect_run.inspect(out)["foreign_messages"] == foreign
 
 
 def test_sigkill_of_a_node_stops_the_run(tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
-    shm_before = launcher.shm_files()
     proc = start_long_run(out)
     kids = children(proc.pid)
+    ours = shm_of(kids)
     victim = next(p for p in kids if " controller " in cmdline(p))
     os.kill(victim, signal.SIGKILL)
     t0 = time.monotonic()
@@ -102,7 +145,8 @@ def test_sigkill_of_a_node_stops_the_run(tmp_path: Path) -> None:
     assert not any(alive(p) for p in kids), "a node process outlived the launcher"
     run = inspect_run.inspect(out)
     assert not run["complete"] and not run["truncated"] and 0 < run["steps"] < run["planned_steps"]
-    leftover = launcher.shm_files() - shm_before - launcher._shm_in_use()
+    # Only this run's files count: other runs on the machine (other checkouts too) may leave theirs.
+    leftover = (ours & shm.files()) - shm.in_use()
     assert not leftover, f"shared-memory files left behind: {sorted(leftover)}"
 
 
@@ -147,16 +191,25 @@ def test_four_runs_at_once_stay_isolated(tmp_path: Path) -> None:
     for s, r in enumerate(results):
         _, meta, summary = read_mcap_ros2(tmp_path / f"p{s}.mcap")
         assert json.loads(meta["rsw_run"]["run_id"]) == r["run_id"]
-        assert sum(summary.statistics.channel_message_counts.values()) == len(topics.PER_STEP) * 1500 + 1
+        loop = {cid for cid, ch in summary.channels.items() if ch.topic in topics.PER_STEP}
+        assert sum(n for cid, n in summary.statistics.channel_message_counts.items() if cid in loop) == \
+            len(topics.PER_STEP) * 1500 + 1
         got = arrays(read_mcap_ros2(tmp_path / f"p{s}.mcap")[0])
         ref = simulate(scenario.load("example1").with_overrides(steps=1500, seed=s), runs=1)
         assert np.array_equal(got["x"], ref.x[0])
 
 
 def test_repeated_launches_lose_nothing(tmp_path: Path) -> None:
-    for i in range(20):
+    """Back-to-back launches (a soak of many more is `rsw bench --only soak`): each complete, and none
+    leaves shared-memory files behind for the next."""
+    from rsw_bringup import shm
+
+    for i in range(8):
         res = rsw("run", "example1", "--steps", "50", "--seed", str(i), "--json", "--out",
                   str(tmp_path / f"r{i}.mcap"), timeout=60)
         assert res.returncode == 0, res.stderr
         s = json.loads(res.stdout.strip().splitlines()[-1])
         assert s["complete"] and s["topics"]["/rsw/plant/state"] == 51
+        # Other programs' live groups are locked or mapped; a group of ours left behind would be neither.
+        left = shm.stale_groups(min_age_s=0)
+        assert not left, f"launch {i} left Fast DDS files behind: {sorted(left)}"

@@ -15,7 +15,7 @@ RUNS, STEPS = 20, 100
 
 @pytest.mark.parametrize("param", sorted(VALUES))
 def test_attack_sweep_example3(param: str, tmp_path: Path) -> None:
-    from rsw_bringup.gallery import attack_sweep, plot_attack_sweep
+    from rsw_tools.gallery import attack_sweep, plot_attack_sweep
 
     sc = scenario.load("example3")
     res = attack_sweep(sc, param, VALUES[param], runs=RUNS, steps=STEPS)
@@ -40,7 +40,7 @@ def test_attack_sweep_example3(param: str, tmp_path: Path) -> None:
 
 def test_attack_sweep_without_feasible_lmi(tmp_path: Path) -> None:
     """example1's published gains fail Theorem 1 and Theorem 2 fails too: psi None with a reason, plot still made."""
-    from rsw_bringup.gallery import attack_sweep, plot_attack_sweep
+    from rsw_tools.gallery import attack_sweep, plot_attack_sweep
 
     res = attack_sweep(scenario.load("example1"), "alpha", [0.0, 0.13], runs=RUNS, steps=STEPS)
     assert res["psi"] == [None, None] and res["theorem"] == [None, None]
@@ -51,7 +51,7 @@ def test_attack_sweep_without_feasible_lmi(tmp_path: Path) -> None:
 
 
 def test_attack_sweep_rejects_bad_values() -> None:
-    from rsw_bringup.gallery import attack_sweep
+    from rsw_tools.gallery import attack_sweep
 
     sc = scenario.load("example3")
     with pytest.raises(scenario.ScenarioError):

@@ -49,8 +49,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def arrays(msgs: dict[str, list[dict[str, Any]]]) -> dict[str, np.ndarray]:
-    """The loop's own messages (frame_id 'rsw'), as arrays in step order."""
-    own = {t: [m for m in v if m["frame_id"] == "rsw"] for t, v in msgs.items()}
+    """The loop's own messages (frame_id 'rsw', not on a channel the recorder marked foreign), in step order."""
+    own = {t: [m for m in v if m["frame_id"] == "rsw" and m.get("origin") != "foreign"] for t, v in msgs.items()}
     st, ctl, ev = own["/rsw/plant/state"], own["/rsw/plant/control"], own["/rsw/attacker/events"]
     return {
         "x": np.array([m["x"] for m in sorted(st, key=lambda m: m["k"])]),
@@ -157,6 +157,9 @@ def test_file_is_self_describing_ros2_mcap(runs: dict[str, Path]) -> None:
         schema = summary.schemas[ch.schema_id]
         assert schema.encoding == "ros2msg"
         text = schema.data.decode()
+        if ch.topic in ("/clock", "/rosout"):  # rosgraph_msgs/Clock, rcl_interfaces/Log: a Time, no Header
+            assert "\n" + "=" * 80 + "\nMSG: builtin_interfaces/Time\n" in text
+            continue
         assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
         assert "MSG: builtin_interfaces/Time" in text
 

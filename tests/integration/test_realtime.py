@@ -9,7 +9,7 @@ import pytest
 from conftest import rsw
 
 from integration.readers import read_rosbags
-from rsw_bringup import inspect_run
+from rsw_analysis import inspect_run
 from rsw_core import scenario
 from rsw_core.simulate import simulate
 

@@ -68,8 +68,10 @@ def test_bernoulli_twin_of_a_bernoulli_burst_is_the_same_run() -> None:
 @pytest.mark.parametrize(("args", "text"), [
     (["--attack", "gilbert_elliott", "--param", "burst=0.5"], "attack.dos.burst"),
     (["--attack", "gilbert_elliott", "--param", "burst=3", "--param", "window=4"], "attack.dos.window"),
-    (["--attack", "gilbert_elliott"], "attack.dos.burst': is required"),
-    (["--attack", "budgeted", "--param", "window=10"], "attack.dos.max_intervals"),
+    (["--attack", "gilbert_elliott"], "--attack gilbert_elliott needs --param burst=N"),
+    # every missing parameter at once, named as the --param to type
+    (["--attack", "budgeted", "--param", "window=10"],
+     "--attack budgeted needs --param max_intervals=N --param max_steps=N --param length=N"),
     (["--attack", "replay", "--param", "record_from=0", "--param", "window=10", "--param", "start=5"],
      "attack.deception.start"),
     (["--attack", "adaptive", "--param", "burst=3"], "--param burst"),

@@ -28,8 +28,8 @@ PSI = 0.05
 
 
 def tools(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    """The tools' command line (`python -m rsw_bringup.tools_cli`, what `rsw inspect|...` dispatches to)."""
-    return subprocess.run([sys.executable, "-m", "rsw_bringup.tools_cli", *args], capture_output=True, text=True,
+    """The tools' command line (`python -m rsw_cli.tools_cli`, what `rsw inspect|...` dispatches to)."""
+    return subprocess.run([sys.executable, "-m", "rsw_cli.tools_cli", *args], capture_output=True, text=True,
                           timeout=timeout, cwd=ROOT)
 
 
@@ -58,7 +58,12 @@ def killed_run(tmp: Path, sc: scenario.Scenario, after_s: float) -> Path:
                                  "--ros-args", "--params-file", str(w / "params.yaml")], env=env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         try:
-            time.sleep(after_s)
+            # Wait for recorded progress (a flushed chunk), not a fixed time: on a loaded machine
+            # the process may take seconds just to start; then give it after_s more.
+            deadline = time.monotonic() + 60
+            while (not out.exists() or out.stat().st_size < 300_000) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            time.sleep(min(after_s, 0.5))
         finally:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)

@@ -7,6 +7,7 @@ import pytest
 from conftest import scenario_with
 
 from rsw_core import attacks, scenario
+from rsw_core.attack_models.gilbert_elliott import gilbert_elliott_probs
 from rsw_core.linalg import sqnorm
 from rsw_core.simulate import simulate
 
@@ -75,7 +76,7 @@ def test_gilbert_elliott_with_geometric_burst_of_bernoulli_is_bernoulli() -> Non
     ge = with_attack(beta_bar=beta, dos={"model": "gilbert_elliott", "burst": 1 / (1 - beta)}, steps=2000)
     be = with_attack(beta_bar=beta, steps=2000)
     assert np.array_equal(simulate(ge, runs=20).beta, simulate(be, runs=20).beta)
-    assert attacks.gilbert_elliott_probs(0.1, 5.0) == pytest.approx((0.1 / 4.5, 0.8))
+    assert gilbert_elliott_probs(0.1, 5.0) == pytest.approx((0.1 / 4.5, 0.8))
 
 
 @pytest.mark.parametrize("placement", ["after_switch", "random"])

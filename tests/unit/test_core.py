@@ -201,3 +201,20 @@ def test_ms_x_and_chi_statistics() -> None:
     tr = simulate(sc, runs=50)
     assert np.allclose(tr.ms_x, np.mean(np.sum(tr.x**2, axis=2), axis=0))
     assert np.allclose(tr.chi, np.linalg.norm(tr.x.sum(axis=0), axis=1) / 50)
+
+
+@pytest.mark.parametrize("name", ["example1", "example3", "example3-noisy"])
+def test_simulator_batches_join_into_the_whole_study(name: str) -> None:
+    """Runs split into batches (first_run) and joined equal one call for all runs, field by field (the
+    cluster's simulator studies rely on it)."""
+    from dataclasses import fields
+
+    from rsw_core.simulate import Trajectories, simulate
+
+    sc = scenario.load(name).with_overrides(steps=80)
+    whole = simulate(sc, runs=11)
+    joined = Trajectories.concat([simulate(sc, runs=4, first_run=0), simulate(sc, runs=4, first_run=4),
+                                  simulate(sc, runs=3, first_run=8)])
+    for f in fields(Trajectories):
+        a, b = getattr(whole, f.name), getattr(joined, f.name)
+        assert (a is None and b is None) or np.array_equal(a, b), f.name

@@ -1,4 +1,4 @@
-"""Unit tests of the LMI design (rsw_core.lmi) and its CLI (rsw_core.design_cli)."""
+"""Unit tests of the LMI design (rsw_core.lmi) and its CLI (rsw_cli.design_cli)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 from conftest import scenario_with
 
-from rsw_core import control, design_cli, lmi, plant, scenario
+from rsw_cli import design_cli
+from rsw_cli.cli import dispatch
+from rsw_core import control, lmi, plant, scenario
 
 
 def example(name: str = "example3", **over: object) -> scenario.Scenario:
@@ -23,7 +25,7 @@ def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, 
     sub = p.add_subparsers(dest="cmd", required=True)
     design_cli.add_parsers(sub)
     args = p.parse_args(argv)
-    rc = args.func(args)
+    rc = dispatch(args.cmd, args)  # the CLI's one path from errors to exit codes
     out = capsys.readouterr()
     return rc, out.out, out.err
 
@@ -240,4 +242,65 @@ def test_sweep_gamma_scales_and_alpha_monotone(capsys: pytest.CaptureFixture[str
     psis = [r["psi"] for r in rows]
     assert psis == sorted(psis)
     rc, out, err = run(["sweep", "example3", "--param", "beta", "--values", "0,0.1", "--csv"], capsys)
-    assert rc == 0 and out.splitlines()[0].startswith("beta,feasible,eps,psi,ell") and "2/2" in err
+    # stderr is not a terminal here: no progress bar, so no control characters in a redirected stream
+    assert rc == 0 and out.splitlines()[0].startswith("beta,feasible,eps,psi,ell") and "\r" not in err
+
+
+PAPER_EX3_K = np.array([[[-2.4502, -1.3115]], [[-4.3778, -2.5042]]])
+
+
+def test_theorem2_printed_form_reproduces_example3_gains(capsys: pytest.CaptureFixture[str]) -> None:
+    """The paper's Pi~/Phi~ read literally (conn2's A_q as A_p), min eps with P_p >= I: Example 3's published gains."""
+    rc, out, _ = run(["design", "example3", "--theorem", "2", "--form", "printed", "--json"], capsys)
+    obj = json.loads(out)
+    assert rc == 0 and obj["feasible"] and obj["form"] == "printed" and obj["synthesis"]["form"] == "printed"
+    assert obj["synthesis"]["certified"]
+    assert min(obj["synthesis"]["margins"].values()) >= -obj["synthesis"]["tol_abs"]
+    K = np.array(obj["K"])
+    assert np.max(np.abs(K - PAPER_EX3_K)) < 0.02
+    assert np.max(np.abs(K - np.array([[[-2.4436, -1.3064]], [[-4.3837, -2.5014]]]))) < 0.02
+    assert obj["certified"] and obj["psi"] is not None  # the Theorem 1 (derived) re-check of the printed-form K
+    chk = lmi.theorem1(example("example3"), K=K, diagnose=False)
+    assert chk.feasible and chk.figures["psi"] == pytest.approx(obj["psi"], rel=1e-6)
+
+
+def test_theorem2_forms_on_example1_and_the_derived_gap() -> None:
+    ex1 = example("example1")
+    for form in lmi.FORMS:
+        r = lmi.theorem2(ex1, form=form, diagnose=False)
+        assert not r.feasible and r.K is None and r.form == form
+    der = lmi.theorem2(example("example3"), diagnose=False)
+    assert der.feasible and der.form == "derived"
+    assert np.max(np.abs(np.stack(der.K) - PAPER_EX3_K)) > 0.3  # our reformulation, not the paper's LMIs
+    with pytest.raises(scenario.ScenarioError, match=r"attack\.dependent"):
+        lmi.theorem2(example("example3", attack__dependent=True), form="printed")
+
+
+def test_compile_and_solve_times_are_parts_of_the_same_call() -> None:
+    """rsw bench's LMI rows split one call's wall time, so compile + solve never exceeds it (issue 20)."""
+    from rsw_tools.reproduce import _case
+
+    for r in (lmi.theorem1(example(), diagnose=False), lmi.theorem2(example(), diagnose=False)):
+        assert r.compile_seconds > 0 and r.solve_seconds > 0
+        assert r.compile_seconds + r.solve_seconds <= r.seconds
+        row = _case(r.seconds, r)
+        assert row["compile_s"] + row["solve_s"] + row["other_s"] == pytest.approx(row["wall_s"])
+    thm2 = lmi.theorem2(example(), diagnose=False)
+    assert thm2.synthesis is not None  # the synthesis solve is counted in the re-checked result too
+    assert thm2.compile_seconds > thm2.synthesis.compile_seconds
+
+
+def test_sweep_checks_every_value_before_solving(monkeypatch: pytest.MonkeyPatch) -> None:
+    solved: list[float] = []
+    real = lmi.theorem1
+    monkeypatch.setattr(lmi, "theorem1", lambda sc, **kw: solved.append(kw["alpha"]) or real(sc, **kw))
+    with pytest.raises(scenario.ScenarioError, match=r"1\.5 out of range"):
+        lmi.sweep(example(), "alpha", [0.1, 1.5])
+    assert solved == []
+
+
+def test_design_says_what_it_is_solving(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, err = run(["design", "example3", "--theorem", "2"], capsys)
+    assert rc == 0 and "Theorem 2" in out
+    assert "rsw design: solving Theorem 2's LMIs for example3 (2 modes, n_x = 2) ..." in err
+    assert "\r" not in err

@@ -203,4 +203,14 @@ def test_batch_of_fifty_equals_fifty_single_runs() -> None:
             single = np.array([getattr(s, f.name) for s in rows])
             assert single.dtype == out[f.name].dtype, f.name
             assert np.array_equal(single, out[f.name][r], equal_nan=True), (r, f.name)
+        # One run's status holds Python scalars (the node publishes them as they are); its alarm
+        # evidence is the batch's too.
+        assert all(type(getattr(rows[-1], f.name)) in (int, float) for f in fields(monitor.MonitorStatus))
+        batch = monitor.MonitorStatus(**out)
+        for kind in monitor.ALARM_KINDS:
+            whole = monitor.alarm_details(sp, batch, kind)
+            for k in (0, 150, 299):
+                one = monitor.alarm_details(sp, rows[k], kind)
+                assert all(np.array_equal(a, b[r, k] if np.ndim(b) else b, equal_nan=True)
+                           for a, b in zip(one, whole, strict=True)), (r, k, kind)
     assert (out["alarm"] & monitor.ALARM_DOS).any() and (out["alarm"] & monitor.ALARM_DECEPTION).any()

@@ -1,4 +1,4 @@
-"""The reproduction report's copy of the paper (rsw_core.reproduce.PAPER_*) against the paper's own text,
+"""The reproduction report's copy of the paper (rsw_tools.reproduce.PAPER_*) against the paper's own text,
 and the Theorem 2 design written by `rsw design --write`."""
 
 from __future__ import annotations
@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rsw_core import bounds, design_cli, lmi, reproduce, scenario
+from rsw_cli import design_cli
+from rsw_core import bounds, lmi, scenario
+from rsw_tools import reproduce
 
 # The paper lives beside the checkout (../shared/paper), not in the repository; RSW_PAPER overrides.
 PAPER = Path(os.environ.get("RSW_PAPER", Path(__file__).resolve().parents[2].parent / "shared" / "paper"
@@ -95,3 +97,15 @@ def test_design_write_gains_are_schur(tmp_path: Path, capsys: pytest.CaptureFixt
     assert not np.array_equal(sc.K, scenario.load("example3").K)  # the designed gains, not the published ones
     assert max(lmi.spectral_radii(sc.A, sc.B, sc.K)) < 1.0
     assert sc.switching.dwell >= sc.stated["tau_d_star"]
+
+
+def test_bench_table_without_the_loop_suite_has_no_loop_header() -> None:
+    """`rsw bench --only lmi` prints the LMI rows, not the loop table's header (issue 20)."""
+    from rsw_bench.bench import _table
+
+    out = {"suites": ["lmi"], "machine": {"nproc": 2, "python": "3.11", "platform": "Linux"}, "errors": [],
+           "lmi_seconds": {"example3_thm1": {"compile_s": 0.2, "solve_s": 0.05, "other_s": 0.25, "wall_s": 0.5,
+                                             "feasible": True}}}
+    text = _table(out)
+    assert "steps/s" not in text and "best of" not in text
+    assert "LMI example3_thm1" in text and "wall 0.500 s = compile 0.200 + solve 0.050 + other 0.250" in text

@@ -16,4 +16,6 @@ setup(
     maintainer_email="dev@rsw.invalid",
     description="Attacker node: Bernoulli deception and DoS on the sensor-to-controller channel.",
     license="Apache-2.0",
+    # what `ros2 run rsw_attacker attacker` starts: install/rsw_attacker/lib/rsw_attacker/attacker
+    entry_points={"console_scripts": ["attacker = rsw_attacker.attacker_node:main"]},
 )

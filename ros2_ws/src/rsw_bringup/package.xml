@@ -2,7 +2,7 @@
 <package format="3">
   <name>rsw_bringup</name>
   <version>0.1.0</version>
-  <description>Launcher, process host, MCAP recorder, CLI and benchmarks of rsw.</description>
+  <description>The runtime of rsw: launcher, process host and MCAP recorder.</description>
   <maintainer email="dev@rsw.invalid">rsw developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,8 @@
   <exec_depend>rsw_msgs</exec_depend>
   <exec_depend>rsw_core</exec_depend>
   <exec_depend>rsw_graph</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rsw_plant</exec_depend>
   <exec_depend>rsw_attacker</exec_depend>
   <exec_depend>rsw_controller</exec_depend>

@@ -15,6 +15,8 @@ setup(
     zip_safe=True,
     maintainer="rsw developers",
     maintainer_email="dev@rsw.invalid",
-    description="Launcher, process host, MCAP recorder, CLI and benchmarks of rsw.",
+    description="The runtime of rsw: launcher, process host and MCAP recorder.",
     license="Apache-2.0",
+    # what `ros2 run rsw_bringup recorder` starts: install/rsw_bringup/lib/rsw_bringup/recorder
+    entry_points={"console_scripts": ["recorder = rsw_bringup.recorder:main"]},
 )

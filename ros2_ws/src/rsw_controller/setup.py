@@ -16,4 +16,6 @@ setup(
     maintainer_email="dev@rsw.invalid",
     description="Controller node: u = K_sigma_bar xbar with holds under DoS.",
     license="Apache-2.0",
+    # what `ros2 run rsw_controller controller` starts: install/rsw_controller/lib/rsw_controller/controller
+    entry_points={"console_scripts": ["controller = rsw_controller.controller_node:main"]},
 )

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantStep.msg"
   "msg/MonitorStatus.msg"
   "msg/MonitorAlarm.msg"
+  "msg/DetectorStatus.msg"
   DEPENDENCIES std_msgs
 )
 

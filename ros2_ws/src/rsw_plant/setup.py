@@ -16,4 +16,6 @@ setup(
     maintainer_email="dev@rsw.invalid",
     description="Plant node: switched linear system with plant-side switching.",
     license="Apache-2.0",
+    # what `ros2 run rsw_plant plant` starts: install/rsw_plant/lib/rsw_plant/plant
+    entry_points={"console_scripts": ["plant = rsw_plant.plant_node:main"]},
 )

@@ -7,10 +7,13 @@ and keeps one message per step on one topic, so there is no cross-topic ordering
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
+from rclpy.task import Future
 
 from rsw_core import attacks
-from rsw_graph import topics
+from rsw_graph import spin, topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import AttackEvent, PlantState
 
@@ -21,9 +24,11 @@ class AttackerNode(LoopNode):
         sc = self.scenario
         self.attacker = attacks.Attacker(sc, attacks.draw(sc.seed, self.run_index, sc.steps, sc.n_x))
         self.next_k = 0
-        self._meas = self.create_publisher(PlantState, topics.MEASUREMENT, topics.DATA_QOS)
-        self._events = self.create_publisher(AttackEvent, topics.EVENTS, topics.DATA_QOS)
-        self._sub = self.create_subscription(PlantState, topics.STATE, self._on_state, topics.DATA_QOS)
+        self._meas = self.create_publisher(PlantState, topics.relative(topics.MEASUREMENT), topics.PUB_QOS)
+        self._events = self.create_publisher(AttackEvent, topics.relative(topics.EVENTS), topics.PUB_QOS)
+        # The channel carries what the sensor sends: y(k) = x(k) + v(k) with measurement noise, else x(k).
+        self._in = topics.SENSOR if sc.noise.measurement is not None else topics.STATE
+        self._sub = self.subscribe(PlantState, topics.relative(self._in), self._on_state, topics.DATA_QOS)
         self.expect_subscribers(self._meas, 1, by_recorder=True)
         self.expect_subscribers(self._events, 0, by_recorder=True)
         self.expect_publishers(self._sub, 1)
@@ -35,30 +40,36 @@ class AttackerNode(LoopNode):
             return
         if (k != self.next_k or len(msg.x) != sc.n_x or not np.all(np.isfinite(msg.x))
                 or not 1 <= msg.mode <= sc.n_modes):
-            self.reject(topics.STATE, int(k), f"state for k={k} with {len(msg.x)} entries and mode {msg.mode} is "
+            self.reject(self._in, int(k), f"state for k={k} with {len(msg.x)} entries and mode {msg.mode} is "
                         f"not step {self.next_k}'s finite n_x = {sc.n_x} state in a mode 1..{sc.n_modes}")
             return
         self.next_k += 1
         x = np.asarray(msg.x, dtype=np.float64)
-        ch = self.attacker.step(int(k), x, np.int64(msg.mode))
+        ch = self.attacker.step(int(k), x, cast(np.ndarray, np.int64(msg.mode)))  # batch shape ()
+        # The measurement first: it is the loop's critical path; the event record can follow.
+        if ch.delivered or self.mode != "realtime":  # real time: a DoS drop is a real drop
+            out = PlantState()
+            out.header = msg.header
+            out.k = k
+            if ch.delivered:
+                out.x = ch.measured.tolist()
+                out.mode = msg.mode
+                out.strategy = msg.strategy
+            else:  # lost slot: nothing of the dropped packet (x, mode, strategy) goes through
+                out.mode = 0
+                out.strategy = 0
+            self.send(self._meas, out)
         ev = AttackEvent()
         stamp(ev.header, k, self.dt_ns)
         ev.k = k
         ev.deception = bool(ch.alpha)
         ev.dos = bool(ch.beta)
         ev.x_a = ch.x_a.tolist() if ch.alpha else []
-        self._events.publish(ev)
+        self.send(self._events, ev)
 
-        if not ch.delivered and self.mode == "realtime":
-            return  # real time: a DoS drop is a real drop, nothing reaches the controller
-        out = PlantState()
-        out.header = msg.header
-        out.k = k
-        if ch.delivered:
-            out.x = ch.measured.tolist()
-            out.mode = msg.mode
-            out.strategy = msg.strategy
-        else:  # lost slot: nothing of the dropped packet (x, mode, strategy) goes through
-            out.mode = 0
-            out.strategy = 0
-        self._meas.publish(out)
+
+def make(done: Future) -> AttackerNode:
+    return AttackerNode()
+
+
+main = spin.console_main(make)

@@ -2,47 +2,65 @@
 
 `python -m rsw_bringup.host plant --ros-args ...` is one node per process (the default
 layout); `host plant,attacker,controller,recorder` is the --in-process composition.
-The process exits 0 when its recorder has finalized a complete run, or on SIGINT/SIGTERM
-(after finalizing the recorder's file).
+The process exits 0 when its recorder has finalized a complete run, 130 on SIGINT/SIGTERM
+before that (after finalizing the recorder's file), 1 when a node failed: rsw_graph.spin.run,
+the same life as each node's console script.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+import signal
 import sys
-import threading
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
+from rsw_bringup import heartbeat
+from rsw_graph import spin
+from rsw_graph.exits import EXIT_INTERRUPTED
+
 NODE_NAMES = ("plant", "attacker", "controller", "recorder")
-TEARDOWN_S = 3.0
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_launcher() -> None:
+    """SIGKILL this process when the launcher that started it dies (even SIGKILLed, even if we are stopped).
+
+    Without it a launcher killed with SIGKILL leaves its nodes running (or stopped) for good.
+    The launcher names itself in RSW_PARENT_PID; if it is already gone, exit now. (A wrapper
+    that forks, e.g. a command prefix of the several-hosts layout, becomes the parent instead.)
+    """
+    parent = os.environ.get("RSW_PARENT_PID", "")
+    if not parent.isdigit() or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    try:  # the launcher may have died before the prctl took effect
+        os.kill(int(parent), 0)
+    except ProcessLookupError:
+        os._exit(1)
 
 
 def make_node(name: str, done: Future) -> Node:
+    """The node called `name`, made by its package's factory (the one its console script uses)."""
+    factory: spin.NodeFactory
     if name == "plant":
-        from rsw_plant.plant_node import PlantNode
-
-        node = PlantNode()
-        if not node.record:  # nobody else knows when an unrecorded run is over
-            node.on_finished = lambda: done.set_result(True)
-        return node
-    if name == "attacker":
-        from rsw_attacker.attacker_node import AttackerNode
-
-        return AttackerNode()
-    if name == "controller":
-        from rsw_controller.controller_node import ControllerNode
-
-        return ControllerNode()
-    if name == "recorder":
-        from rsw_bringup.recorder import RecorderNode
-
-        return RecorderNode(on_complete=lambda: done.set_result(True))
-    raise SystemExit(f"unknown node '{name}'; known: {', '.join(NODE_NAMES)}")
+        from rsw_plant import plant_node as module
+    elif name == "attacker":
+        from rsw_attacker import attacker_node as module  # type: ignore[no-redef]
+    elif name == "controller":
+        from rsw_controller import controller_node as module  # type: ignore[no-redef]
+    elif name == "recorder":
+        from rsw_bringup import recorder as module  # type: ignore[no-redef]
+    else:
+        raise SystemExit(f"unknown node '{name}'; known: {', '.join(NODE_NAMES)}")
+    factory = module.make
+    return factory(done)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,50 +70,14 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m rsw_bringup.host NODE[,NODE...] --ros-args ...", file=sys.stderr)
         return 2
     names = plain[1].split(",")
-    # rclpy's own handlers turn SIGINT/SIGTERM into a context shutdown, which wakes the
-    # executor even while it waits in C++; the recorder is then finalized below.
-    rclpy.init(args=argv)
-    executor = EventsExecutor()
-    done = Future()
-    nodes: list[Node] = []
-    code = 0
-    try:
-        for name in names:
-            node = make_node(name, done)
-            nodes.append(node)
-            executor.add_node(node)
-        # Without a finisher in this process, `done` never completes: spin until a signal.
-        # spin_until_future_complete without a timeout (and spin) stall the 7.1.6
-        # EventsExecutor's timers; a finite timeout in a loop does not (measured here).
-        while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=1.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        print(exc, file=sys.stderr)
-        code = 2
-    finally:
-        # Finalize the recorder's file before anything else can fail or hang on the way out.
-        for node in nodes:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-        # Tearing down DDS entities whose peer was killed can block (seen: a node stuck here
-        # until SIGKILL); the file is safe by now, so bound the teardown.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
-        watchdog.daemon = True
-        watchdog.start()
-        for node in nodes:
-            try:
-                node.destroy_node()
-            except Exception as exc:  # shutting down: report it and keep going
-                print(f"rsw host: destroying {node.get_name()} failed: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        watchdog.cancel()
-    return code
-
+    unknown = [n for n in names if n not in NODE_NAMES]
+    if unknown:
+        print(f"unknown node '{unknown[0]}'; known: {', '.join(NODE_NAMES)}", file=sys.stderr)
+        return 2
+    die_with_launcher()
+    factories = [functools.partial(make_node, name) for name in names]
+    return spin.run(factories, argv, label="rsw host", where=",".join(names), interrupted_code=EXIT_INTERRUPTED,
+                    watch=functools.partial(heartbeat.start, names))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,35 +1,104 @@
-"""Recorder node: writes the loop's topics to one MCAP file the way rosbag2 does.
+"""Recorder node: writes the run's topics to one MCAP file the way rosbag2 Jazzy does.
 
-Messages are written as received (raw CDR), schemas are ros2msg with dependencies, channels
-carry offered_qos_profiles. A Metadata record 'rsw_run' makes the file self-describing; on
-finish a second one, 'rsw_result', says how many steps were recorded and whether the run
-completed. Chunks are flushed to disk periodically so a killed run stays readable.
+Messages are written as received (raw CDR), schemas are ros2msg texts byte for byte as rosbag2
+builds them, each channel carries `topic_type_hash` and `offered_qos_profiles` of the publishers
+actually offering (read from the graph when the topic's first message arrives), and a `rosbag2`
+Metadata record is written at open and at close. A Metadata record 'rsw_run' makes the file
+self-describing; on finish 'rsw_result' says how many steps were recorded and whether the run
+completed (both also in the rosbag2 record's custom_data). Chunks are flushed to disk
+periodically so a killed run stays readable. With the `foxglove_port` parameter (rsw run
+--foxglove) every message written is also served live (rsw_bringup.live), after it is written.
+
+Time: in a lockstep run every message's log_time is simulated time (k * sample_time, what the
+plant publishes on /clock), so players replay at simulated speed; in real time it is the wall
+clock at receipt. publish_time is the source's own stamp (the message's first Time field): the
+DDS source timestamp is out of reach, rclpy 7.1.6's EventsExecutor does not pass MessageInfo.
+
+QoS: each topic is subscribed with the QoS its loop publishers offer. A publisher that offers
+something the subscription cannot match (best effort, say) gets a second, best-effort volatile
+subscription on that topic, as rosbag2 adapts to offers; that one also receives the matched
+publishers' samples, so each of its messages is written only when no matched copy arrived.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 import os
+import resource
 import signal
 import time
+from _signal import pthread_sigmask as _sigmask  # type: ignore[import-not-found]  # see on_message
+from collections import Counter, deque
 from collections.abc import Callable
-from typing import IO
+from pathlib import Path
+from typing import IO, Literal
 
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.writer import CompressionType, Writer
+from rcl_interfaces.msg import Log
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.task import Future
+from rosbags.interfaces import Qos
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import UInt64
 
-from rsw_bringup.schemas import schema_text
-from rsw_graph import topics
+from rsw_bringup import bagmeta, runinfo
+from rsw_bringup.live import LiveView
+from rsw_bringup.schemas import schema_text, type_hash
+from rsw_graph import origin, spin, topics
 from rsw_graph.base import LoopNode
-from rsw_msgs.msg import AttackEvent, ControlInput, MonitorAlarm, MonitorStatus, PlantState, PlantStep
+from rsw_msgs.msg import AttackEvent, ControlInput, DetectorStatus, MonitorAlarm, MonitorStatus, PlantState, PlantStep
 
 MSG_CLASSES = {"rsw_msgs/msg/PlantState": PlantState, "rsw_msgs/msg/ControlInput": ControlInput,
                "rsw_msgs/msg/AttackEvent": AttackEvent, "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
                "rsw_msgs/msg/PlantStep": PlantStep, "rsw_msgs/msg/MonitorStatus": MonitorStatus,
-               "rsw_msgs/msg/MonitorAlarm": MonitorAlarm}
+               "rsw_msgs/msg/MonitorAlarm": MonitorAlarm, "rsw_msgs/msg/DetectorStatus": DetectorStatus,
+               "rosgraph_msgs/msg/Clock": Clock,
+               "rcl_interfaces/msg/Log": Log}
 CHUNK_BYTES = 256 * 1024
 FLUSH_PERIOD_S = 0.5
+# How long a best-effort copy waits for its reliable twin before it is taken for a foreign message.
+# Both subscriptions live in one participant, but the reliable KEEP_ALL one can lag behind under
+# load (measured: copies over 1 s apart with load average ~5, which wrote 89 loop messages twice).
+DEDUP_S = 10.0
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+# Channel metadata of the messages that are not the run's own (no valid origin tag, or a replay
+# of a step already recorded): the same topic, a channel of its own; analysis skips it.
+ORIGIN_KEY = "rsw_origin"
+FOREIGN = "foreign"
+FOREIGN_BYTES_CAP = 1 << 20  # per topic: foreign bytes beyond this are counted, not written
+# Space kept free for finalizing: the chunk being built, the summary (schemas, channels,
+# statistics, metadata, one index per chunk) and the footer. Below it the recorder stops.
+HEADROOM_BYTES = 2 * CHUNK_BYTES + 64 * 1024
+HEADROOM_PER_CHUNK = 256
+
+
+class RecorderError(spin.QuietError):
+    """The recorder stopped on its own (disk full); the file is finalized and says so."""
+
+
+def free_bytes(f: IO[bytes]) -> int:
+    """Bytes this file may still grow by: free space of its file system, or RLIMIT_FSIZE's rest."""
+    st = os.fstatvfs(f.fileno())
+    free = st.f_bavail * st.f_frsize
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    if soft != resource.RLIM_INFINITY:
+        free = min(free, soft - f.tell())
+    return free
+
+
+# rcl's /rosout publishers offer reliable, transient local (depth 1000): take their history too.
+ROSOUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CATCH_ALL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE)
+
+
+def _order(data: bytes) -> Literal["little", "big"]:
+    """The CDR encapsulation's byte order (its second byte: 1 little endian, 0 big)."""
+    return "little" if data[1] == 1 else "big"
 
 
 def cdr_step_index(data: bytes) -> int:
@@ -38,32 +107,54 @@ def cdr_step_index(data: bytes) -> int:
     CDR: 4-byte encapsulation, stamp (int32 sec, uint32 nanosec), frame_id (uint32 length and
     bytes), then k aligned to 8 bytes relative to the end of the encapsulation header.
     """
-    little = data[1] == 1
-    order = "little" if little else "big"
+    order = _order(data)
     strlen = int.from_bytes(data[12:16], order)
     pos = 16 + strlen
     pos += (-(pos - 4)) % 8
     return int.from_bytes(data[pos:pos + 8], order)
 
 
+def cdr_stamp_ns(data: bytes) -> int:
+    """The leading builtin_interfaces/Time of a serialized message (every recorded type starts with one)."""
+    order = _order(data)
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    return sec * 1_000_000_000 + int.from_bytes(data[8:12], order)
+
+
+def cdr_frame_id(data: bytes) -> bytes:
+    """header.frame_id of a serialized message with a std_msgs/Header first (without the NUL)."""
+    order = _order(data)
+    n = int.from_bytes(data[12:16], order)
+    return data[16:16 + max(0, n - 1)]
+
+
 def run_metadata(node: LoopNode) -> dict[str, str]:
+    """The `rsw_run` record (rsw_bringup.runinfo.RunInfo) of the node's run."""
     sc = node.scenario
-    return {
-        "scenario": sc.to_yaml(),
-        "name": sc.name,
-        "A": json.dumps(sc.A.tolist()),
-        "B": json.dumps(sc.B.tolist()),
-        "K": json.dumps(sc.K.tolist()),
-        "x0": json.dumps(sc.x0.tolist()),
-        "seed": json.dumps(sc.seed),
-        "steps": json.dumps(sc.steps),
-        "law": json.dumps(sc.switching.law),
-        "run_id": json.dumps(node.run_id),
-        "run_index": json.dumps(node.run_index),
-        "mode": json.dumps(node.mode),
-        "period_ms": json.dumps(node.period_ms),
-        "on_miss": json.dumps(node.on_miss),
-    }
+    return runinfo.encode(runinfo.RunInfo(
+        scenario=sc.to_yaml(), name=sc.name, A=sc.A.tolist(), B=sc.B.tolist(), K=sc.K.tolist(), x0=sc.x0.tolist(),
+        seed=sc.seed, steps=sc.steps, law=sc.switching.law, run_id=node.run_id, run_index=node.run_index,
+        mode=node.mode, period_ms=node.period_ms, on_miss=node.on_miss, namespace=node.get_namespace()))
+
+
+class _Topic:
+    """One recorded topic: its subscriptions, its channel once registered, what it has written."""
+
+    def __init__(self, key: str, type_name: str) -> None:
+        self.key = key  # the default-namespace name the run's bookkeeping uses (topics.STATE, ...)
+        self.full = key  # the name in the graph and in the file (set once subscribed)
+        self.type_name = type_name
+        self.channel: int | None = None
+        self.profiles: list[Qos] = []
+        self.type_hash = ""
+        self.count = 0
+        self.catch_all: Subscription | None = None
+        self.primary_seen: deque[tuple[float, bytes]] = deque()  # only while a catch-all exists
+        self.primary_bag: Counter[bytes] = Counter()
+        self.pending: deque[tuple[float, int, bytes, bool]] = deque()  # catch-all messages awaiting dedup
+        self.foreign_channel: int | None = None
+        self.foreign = 0  # messages not from the run's own nodes (all of them, written or not)
+        self.foreign_bytes = 0  # of those, written
 
 
 class RecorderNode(LoopNode):
@@ -71,8 +162,7 @@ class RecorderNode(LoopNode):
 
     def __init__(self, on_complete: Callable[[], None] | None = None) -> None:
         super().__init__("rsw_recorder")
-        self.declare_parameter("output", "")
-        path = str(self.get_parameter("output").value)
+        path = self.params.output
         if not path:
             raise SystemExit("rsw_recorder: parameter 'output' is required")
         self.path = path
@@ -81,28 +171,57 @@ class RecorderNode(LoopNode):
         # x(N) is published too; every other topic has exactly one message per step.
         per_step = topics.PER_STEP_REALTIME if self.mode == "realtime" else topics.PER_STEP
         self.expected = {t: (n + 1 if t == topics.STATE else n) for t in per_step}
-        self.counts = dict.fromkeys(topics.RECORDED, 0)
+        self._horizon_ns = n * self.dt_ns
+        self._sim_now = 0
         # Distinct step indices seen per topic: a rogue publisher's duplicates or out-of-range
         # steps are recorded but can neither complete a run early nor keep it from completing.
         self._seen_k: dict[str, set[int]] = {t: set() for t in self.expected}
         self.closed = False
         self._done_pending = False
+        self.error = ""  # why the recorder stopped before the run completed (disk full)
+        self._start_ns: int | None = None
+        self._end_ns = 0
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="rsw recorder")
-        self._writer.add_metadata("rsw_run", run_metadata(self))
-        self._channels: dict[str, int] = {}
+        self._run_meta = run_metadata(self)
+        self._writer.add_metadata(runinfo.RUN_RECORD, self._run_meta)
+        self._writer.add_metadata("rosbag2", {"serialized_metadata": bagmeta.dump(bagmeta.bag_metadata(
+            Path(path).name, [], 0, 0, self._custom_data({})))})
         self._schemas: dict[str, int] = {}
-        for topic, type_name in topics.RECORDED.items():
-            sid = self._schema_id(type_name)
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=sid,
-                metadata={"offered_qos_profiles": topics.qos_yaml(topics.DATA_QOS)})
-            sub = self.create_subscription(MSG_CLASSES[type_name], topic, self._callback(topic),
-                                           topics.DATA_QOS, raw=True)
-            if topic in per_step:
+        self._topics: dict[str, _Topic] = {}
+        for key, type_name in {**topics.RECORDED, **topics.GLOBAL_RECORDED}.items():
+            name = key if key in topics.GLOBAL_RECORDED else topics.relative(key)
+            qos = ROSOUT_QOS if key == topics.ROSOUT else topics.DATA_QOS
+            t = _Topic(key, type_name)
+            sub = self.create_subscription(MSG_CLASSES[type_name], name, self._callback(t, primary=True), qos,
+                                           raw=True)
+            t.full = sub.topic_name
+            self._topics[key] = t
+            if key in per_step:
                 self.expect_publishers(sub, 1)
-        self.create_timer(FLUSH_PERIOD_S, self._flush)
+        self.counts = {t.key: 0 for t in self._topics.values()}
+        self._live: LiveView | None = None
+        if self.params.foxglove_port:  # rsw run --foxglove: every recorded topic, live (rsw_bringup.live)
+            self._live = LiveView(self.params.foxglove_host, self.params.foxglove_port,
+                                  {t.full: t.type_name for t in self._topics.values()},
+                                  warn=self.get_logger().warning)
+            self.get_logger().info(f"live view: Foxglove WebSocket server on "
+                                   f"ws://{self.params.foxglove_host}:{self._live.port}")
+        # Lockstep flow control (topics.RECORDER_WINDOW): the plant waits for this, nobody else.
+        self._progress_pub: Publisher | None = None
+        self._progress_sent = 0
+        if self.mode == "lockstep":
+            self._progress_pub = self.create_publisher(UInt64, topics.relative(topics.PROGRESS), topics.PUB_QOS)
+            self.expect_subscribers(self._progress_pub, 1, by_recorder=False)
+        self.create_timer(FLUSH_PERIOD_S, self._tick)
+
+    # ------------------------------------------------------------ file
+
+    def _custom_data(self, result: dict[str, str]) -> dict[str, str]:
+        out = {f"rsw_run.{k}": v for k, v in self._run_meta.items()}
+        out.update({f"rsw_result.{k}": v for k, v in result.items()})
+        return out
 
     def _schema_id(self, type_name: str) -> int:
         if type_name not in self._schemas:
@@ -110,64 +229,251 @@ class RecorderNode(LoopNode):
                 name=type_name, encoding="ros2msg", data=schema_text(type_name).encode())
         return self._schemas[type_name]
 
-    def _callback(self, topic: str) -> Callable[[bytes], None]:
-        channel = self._channels[topic]
+    def _offers(self, t: _Topic) -> tuple[list[Qos], str]:
+        """QoS of every publisher now offering the topic, and the type hash they report."""
+        try:
+            infos = self.get_publishers_info_by_topic(t.full)
+        except Exception:  # finalizing after a signal shut the context down: what the last tick saw
+            return t.profiles, t.type_hash
+        profiles = [bagmeta.qos(i.qos_profile) for i in infos if i.topic_type == t.type_name]
+        hashes = [str(i.topic_type_hash) for i in infos if i.topic_type == t.type_name]
+        return profiles, next((h for h in hashes if h != "INVALID"), "")
 
+    def _channel(self, t: _Topic) -> int:
+        if t.channel is None:
+            t.profiles, t.type_hash = self._offers(t)
+            if not t.type_hash:  # nobody offers it (yet): the hash of the definition we record
+                t.type_hash = type_hash(t.type_name)
+            t.channel = self._writer.register_channel(
+                topic=t.full, message_encoding="cdr", schema_id=self._schema_id(t.type_name),
+                metadata={"offered_qos_profiles": bagmeta.qos_string(t.profiles), "topic_type_hash": t.type_hash})
+        return t.channel
+
+    def _foreign_channel(self, t: _Topic) -> int:
+        if t.foreign_channel is None:
+            self._channel(t)
+            t.foreign_channel = self._writer.register_channel(
+                topic=t.full, message_encoding="cdr", schema_id=self._schema_id(t.type_name),
+                metadata={"offered_qos_profiles": bagmeta.qos_string(t.profiles), "topic_type_hash": t.type_hash,
+                          ORIGIN_KEY: FOREIGN})
+        return t.foreign_channel
+
+    def _write_foreign(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int) -> None:
+        """Record a message that is not the run's own, apart and capped (forensics, not the run)."""
+        t.foreign += 1
+        if t.foreign_bytes + len(data) > FOREIGN_BYTES_CAP:
+            return
+        self._check_space(len(data))
+        self._writer.add_message(self._foreign_channel(t), log_time=log_time, data=data,
+                                 publish_time=max(0, stamp_ns), sequence=t.foreign - 1)
+        t.foreign_bytes += len(data)
+
+    def _origin(self, t: _Topic, data: bytes) -> tuple[bool, bytes]:
+        """Whether a message is the run's own, and its untagged bytes (what is recorded)."""
+        # Diagnostics (a nested type) go out untagged: their origin is unknown, as before issue 21.
+        if self._key is None or t.key in topics.GLOBAL_RECORDED or t.key == topics.DIAGNOSTICS:
+            return True, data
+        plain = origin.verify(self._key, topics.relative(t.key), data)
+        return (False, data) if plain is None else (True, plain)
+
+    def _log_time(self, t: _Topic, data: bytes, stamp_ns: int) -> int:
+        """Simulated time in lockstep (a loop message's own stamp, else the latest step's), else wall clock."""
+        if self.mode == "realtime":
+            return time.time_ns()
+        own = t.key not in topics.GLOBAL_RECORDED
+        if 0 <= stamp_ns <= self._horizon_ns and (
+                t.key == topics.CLOCK or (own and cdr_frame_id(data) == topics.FRAME_ID.encode())):
+            self._sim_now = max(self._sim_now, stamp_ns)
+            return stamp_ns
+        return self._sim_now
+
+    def _write(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int) -> None:
+        self._check_space(len(data))
+        self._writer.add_message(self._channel(t), log_time=log_time, data=data,
+                                 publish_time=max(0, stamp_ns), sequence=t.count)
+        t.count += 1
+        self.counts[t.key] = t.count
+        if self._live is not None:  # after the file has it: the live view never changes what is recorded
+            self._live.log(t.full, data, log_time)
+        self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
+        self._end_ns = max(self._end_ns, log_time)
+
+    # ------------------------------------------------------------ receiving
+
+    def _callback(self, t: _Topic, primary: bool) -> Callable[[bytes], None]:
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
             # A SIGINT lands as KeyboardInterrupt between any two bytecodes; defer it so a message
-            # is never written without being counted (rsw_result must match the file).
-            signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+            # is never written without being counted (rsw_result must match the file). _signal's
+            # pthread_sigmask is signal's without the set of enums built from the old mask on every
+            # call (a sixth of this callback's Python time in the profile).
+            _sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
             try:
-                self._record(topic, channel, data)
+                self._record(t, data, primary)
             finally:
-                signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+                _sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
             if self._done_pending:
                 self.close()
 
         return on_message
 
-    def _record(self, topic: str, channel: int, data: bytes) -> None:
-        now = time.time_ns()
-        seq = self.counts[topic]
-        self._writer.add_message(channel, log_time=now, data=data, publish_time=now, sequence=seq)
-        self.counts[topic] = seq + 1
-        seen = self._seen_k.get(topic)
-        if seen is None:
-            return
+    def _record(self, t: _Topic, data: bytes, primary: bool) -> None:
+        own, data = self._origin(t, data)
         try:
-            k = cdr_step_index(data)
+            stamp_ns = cdr_stamp_ns(data)
         except (IndexError, ValueError):
+            stamp_ns = 0
+        # A foreign message's stamp says nothing about the run's time.
+        log_time = self._log_time(t, data, stamp_ns) if own else (
+            time.time_ns() if self.mode == "realtime" else self._sim_now)
+        if not primary:  # decided once any copy from a matched publisher had time to arrive
+            t.pending.append((time.monotonic(), log_time, data, own))
             return
-        if k < self.expected[topic]:
+        if t.catch_all is not None:
+            t.primary_seen.append((time.monotonic(), data))
+            t.primary_bag[data] += 1
+        seen = self._seen_k.get(t.key)
+        k = -1
+        if seen is not None:
+            try:
+                k = cdr_step_index(data)
+            except (IndexError, ValueError):
+                k = -1
+            if own and self._key is not None and k in seen:  # a replay of a tagged message already recorded
+                own = False
+        if not own:
+            self._write_foreign(t, data, log_time, stamp_ns)
+            return
+        self._write(t, data, log_time, stamp_ns)
+        if seen is None or k < 0:
+            return
+        if k < self.expected[t.key]:
             seen.add(k)
-            if len(seen) == self.expected[topic] and self.complete():
+            if self._progress_pub is not None:
+                held = min(len(v) for v in self._seen_k.values())
+                if held >= self._progress_sent + topics.PROGRESS_EVERY:
+                    self._progress_sent = held
+                    self.send(self._progress_pub, UInt64(data=held))
+            if len(seen) == self.expected[t.key] and self.complete():
                 self._done_pending = True
+
+    def _check_space(self, incoming: int) -> None:
+        """Stop before the disk is full, while the file can still be finalized with what fit."""
+        if self.closed:  # finalizing: the headroom kept for it is what these last writes use
+            return
+        need = HEADROOM_BYTES + HEADROOM_PER_CHUNK * (self._file.tell() // CHUNK_BYTES + 1) + incoming
+        free = free_bytes(self._file)
+        if free < need:
+            self.error = (f"disk full: {free} bytes left for {self.path}, the recorder keeps {need} to finalize "
+                          "the file; recording stopped")
+            self.close()
+            raise RecorderError(self.error)
+
+    def _settle(self, t: _Topic, older_than: float) -> None:
+        """Write the catch-all messages no matched copy accounted for; forget old matched copies."""
+        while t.pending and t.pending[0][0] <= older_than:
+            _, log_time, data, own = t.pending.popleft()
+            if t.primary_bag[data] > 0:
+                t.primary_bag[data] -= 1
+            else:
+                try:
+                    stamp_ns = cdr_stamp_ns(data)
+                except (IndexError, ValueError):
+                    stamp_ns = 0
+                (self._write if own else self._write_foreign)(t, data, log_time, stamp_ns)
+        horizon = older_than - DEDUP_S
+        while t.primary_seen and t.primary_seen[0][0] <= horizon:
+            _, data = t.primary_seen.popleft()
+            if t.primary_bag[data] > 0:
+                t.primary_bag[data] -= 1
+                if not t.primary_bag[data]:
+                    del t.primary_bag[data]
+
+    def _adapt(self, t: _Topic) -> None:
+        """Add a best-effort volatile subscription when a publisher offers what ours cannot match."""
+        if t.catch_all is not None:
+            return
+        strong = ROSOUT_QOS if t.key == topics.ROSOUT else topics.DATA_QOS
+        for info in self.get_publishers_info_by_topic(t.full):
+            q = info.qos_profile
+            if ((q.reliability == ReliabilityPolicy.BEST_EFFORT and strong.reliability == ReliabilityPolicy.RELIABLE)
+                    or (q.durability == DurabilityPolicy.VOLATILE
+                    and strong.durability == DurabilityPolicy.TRANSIENT_LOCAL)):
+                name = t.full if t.key in topics.GLOBAL_RECORDED else topics.relative(t.key)
+                t.catch_all = self.create_subscription(MSG_CLASSES[t.type_name], name,
+                                                       self._callback(t, primary=False), CATCH_ALL_QOS, raw=True)
+                self.get_logger().warning(f"{t.full}: a publisher offers {q.reliability.name.lower()}/"
+                                          f"{q.durability.name.lower()}; recording it with a best-effort subscription")
+                return
+
+    def _tick(self) -> None:
+        if self.closed:
+            return
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        try:
+            now = time.monotonic()
+            for t in self._topics.values():
+                if t.channel is None:  # remembered for close(), which may run after the context is gone
+                    t.profiles, t.type_hash = self._offers(t)
+                self._adapt(t)
+                if t.catch_all is not None:
+                    self._settle(t, now - DEDUP_S)
+            self._file.flush()
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
     def complete(self) -> bool:
         return all(len(self._seen_k[t]) == n for t, n in self.expected.items())
 
-    def _flush(self) -> None:
-        if not self.closed:
-            self._file.flush()
+    # ------------------------------------------------------------ finishing
 
     def close(self) -> None:
         """Finalize the file (summary, footer); safe to call more than once."""
         if self.closed:
             return
         self.closed = True
+        if self._live is not None:
+            self._live.close()
+        for t in self._topics.values():
+            self._settle(t, float("inf"))
+            self._channel(t)  # every topic has a channel, with or without messages
         complete = self.complete()
         steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t != topics.STATE)
-        self._writer.add_metadata("rsw_result", {
-            "complete": json.dumps(complete),
-            "steps_recorded": json.dumps(steps_recorded),
-            "counts": json.dumps(self.counts),
-        })
-        self._writer.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        result = runinfo.RunResult(complete=complete, steps_recorded=steps_recorded,
+                                   counts={t.full: t.count for t in self._topics.values()})
+        if self.error:
+            result["error"] = self.error
+        foreign = {t.full: t.foreign for t in self._topics.values() if t.foreign}
+        if foreign:
+            result["foreign"] = foreign
+        raw = runinfo.encode(result)
+        try:
+            self._writer.add_metadata(runinfo.RESULT_RECORD, raw)
+            entries = [bagmeta.topic_entry(t.full, t.type_name, t.profiles, t.type_hash, t.count)
+                       for t in self._topics.values()]
+            start = self._start_ns or 0
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": bagmeta.dump(bagmeta.bag_metadata(
+                Path(self.path).name, entries, start, self._end_ns, self._custom_data(raw)))})
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as exc:  # the disk filled faster than the headroom check could see
+            self.error = self.error or f"writing {self.path} failed: {exc}"
+            self.get_logger().error(f"{self.error}; the file is truncated at its last complete chunk "
+                                    "(rsw inspect reads it, rsw recover rewrites it)")
+            raise RecorderError(self.error) from exc
+        finally:
+            # If its buffer cannot be written either, the chunks before it are on disk.
+            with contextlib.suppress(OSError):
+                self._file.close()
         self.get_logger().info(f"wrote {self.path} ({steps_recorded} steps, complete={complete})")
         if complete and self._on_complete is not None:
             self._on_complete()
+
+
+def make(done: Future) -> RecorderNode:
+    return RecorderNode(on_complete=lambda: done.set_result(True))
+
+
+main = spin.console_main(make)

@@ -1,20 +1,23 @@
 """Controller node: u(k) = K_{sigma_bar(k)} xbar(k), holding xbar and sigma_bar under DoS.
 
-It also hosts the online attack monitor (rsw_core.monitor): the monitor needs exactly what the
-controller has at the moment it acts (slot k's packet or lost-slot notice and u(k)), so running it
-here costs no extra DDS hop or process, and a resilient controller could read it in place.
+It also hosts the online attack monitor (rsw_core.monitor) and, with a scenario `detector` block, a
+residual detector (rsw_core.detect): both need exactly what the controller has at the moment it acts
+(slot k's packet or lost-slot notice and u(k)), so running them here costs no extra DDS hop or
+process, and a resilient controller could read them in place.
 """
 
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
+from rclpy.task import Future
 
-from rsw_core import control, monitor
-from rsw_graph import topics
+from rsw_core import control, detect, monitor
+from rsw_graph import spin, topics
 from rsw_graph.base import LoopNode, stamp
-from rsw_msgs.msg import ControlInput, MonitorAlarm, MonitorStatus, PlantState
+from rsw_msgs.msg import ControlInput, DetectorStatus, MonitorAlarm, MonitorStatus, PlantState
 
 
 def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str:
@@ -40,16 +43,26 @@ class ControllerNode(LoopNode):
         super().__init__("rsw_controller")
         sc = self.scenario
         self.xbar = sc.xbar0.copy()
-        self.sbar = np.int64(sc.switching.initial_mode)
+        self.sbar: np.ndarray = cast(np.ndarray, np.int64(sc.switching.initial_mode))
         self.next_k = 0
-        self._pub = self.create_publisher(ControlInput, topics.CONTROL, topics.DATA_QOS)
+        self.strategy_law = sc.strategy_law
+        self._pub = self.create_publisher(ControlInput, topics.relative(topics.CONTROL), topics.PUB_QOS)
         self.mon_spec = sc.monitor_spec()
         self.mon = monitor.initial(self.mon_spec, sc.n_x)
-        self._mon_pub = self.create_publisher(MonitorStatus, topics.MONITOR, topics.DATA_QOS)
-        self._alarm_pub = self.create_publisher(MonitorAlarm, topics.ALARM, topics.DATA_QOS)
+        self._A, self._B = sc.A.tolist(), sc.B.tolist()  # the monitor's scalar path reads nested lists
+        self._mon_pub = self.create_publisher(MonitorStatus, topics.relative(topics.MONITOR), topics.PUB_QOS)
+        self._alarm_pub = self.create_publisher(MonitorAlarm, topics.relative(topics.ALARM), topics.PUB_QOS)
         self.expect_subscribers(self._mon_pub, 0, by_recorder=True)
         self.expect_subscribers(self._alarm_pub, 0, by_recorder=True)
-        self._sub = self.create_subscription(PlantState, topics.MEASUREMENT, self._on_measurement, topics.DATA_QOS)
+        self.det = sc.detector_spec()
+        if self.det is not None:
+            self.res_model = detect.ResidualModel.of(sc)
+            self.res = detect.residual_initial((), sc.n_x, sc.n_u)
+            self.det_state = self.det.initial(())
+            self._det_pub = self.create_publisher(DetectorStatus, topics.relative(topics.DETECTOR), topics.PUB_QOS)
+            self.expect_subscribers(self._det_pub, 0, by_recorder=True)
+        self._sub = self.subscribe(PlantState, topics.relative(topics.MEASUREMENT), self._on_measurement,
+                                             topics.DATA_QOS)
         self.expect_subscribers(self._pub, 1, by_recorder=True)
         self.expect_publishers(self._sub, 1)
 
@@ -66,40 +79,61 @@ class ControllerNode(LoopNode):
             return
         delivered = len(msg.x) > 0
         measured = np.asarray(msg.x, dtype=np.float64) if delivered else self.xbar
-        self.xbar, self.sbar = control.hold(np.bool_(delivered), measured, np.int64(msg.mode), self.xbar, self.sbar)
-        if sc.switching.law == "time":
-            u = control.feedback(sc.K, self.sbar, self.xbar)
-        else:  # Section 3.2: the strategy travels with the packet; under DoS u = 0 either way
-            u = control.switched_feedback(sc.K, np.int64(msg.strategy), np.bool_(delivered), measured, self.sbar)
+        # numpy scalars: control.step takes any batch shape, () here (the casts only inform mypy)
+        self.xbar, self.sbar, u = control.step(
+            sc.K, self.strategy_law, cast(np.ndarray, np.bool_(delivered)), measured,
+            cast(np.ndarray, np.int64(msg.mode)), cast(np.ndarray, np.int64(msg.strategy)), self.xbar, self.sbar)
         out = ControlInput()
         stamp(out.header, msg.k, self.dt_ns)
         out.k = msg.k
         out.u = u.tolist()
         out.controller_mode = int(self.sbar)
         out.held = not delivered
-        self._pub.publish(out)
+        self.send(self._pub, out)
         self._observe(int(msg.k), delivered, measured, int(msg.mode), u)
         self.next_k += 1
 
     def _observe(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
-        """One step of the monitor; its status every step, an alarm message when a bit changes."""
-        sc = self.scenario
+        """One step of the monitor (and the detector); its status every step, an alarm message when a bit changes."""
+        if self.det is not None:
+            self._detect(k, delivered, y, mode, u)
         before = int(self.mon.alarm)
-        self.mon, st = monitor.step(self.mon_spec, self.mon, sc.A, sc.B, np.bool_(delivered), y, np.int64(mode), u)
-        out = MonitorStatus()
+        self.mon, st = monitor.step(self.mon_spec, self.mon, self._A, self._B, delivered, y.tolist(), mode,
+                                    u.tolist())
+        # One run's status is Python floats and ints already, of the message fields' types.
+        out = MonitorStatus(k=k, **{name: getattr(st, name) for name in MONITOR_FIELDS})
         stamp(out.header, k, self.dt_ns)
-        out.k = k
-        for name in MONITOR_FIELDS:
-            value = getattr(st, name)
-            setattr(out, name, float(value) if value.dtype.kind == "f" else int(value))
-        self._mon_pub.publish(out)
+        self.send(self._mon_pub, out)
         for kind, raised in monitor.alarm_edges(before, int(st.alarm)):
             est, low, high, design = monitor.alarm_details(self.mon_spec, st, kind)
             al = MonitorAlarm(k=k, kind=kind, raised=raised, estimate=float(est), low=float(low), high=float(high),
                               design=float(design))
             stamp(al.header, k, self.dt_ns)
-            self._alarm_pub.publish(al)
+            self.send(self._alarm_pub, al)
             what = "raised" if raised else "cleared"
             self.get_logger().warning(f"monitor alarm {monitor.ALARM_NAMES[kind]} {what} at "
                                       f"k={k}: estimate {float(est):.4g} [{float(low):.4g}, {float(high):.4g}] "
                                       f"vs design {design:.4g}")
+
+
+    def _detect(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
+        """The detector's step on slot k (batch (), the simulator's code): its status every step."""
+        assert self.det is not None
+        z, tested, _ = detect.residual_step(self.res_model, self.res, cast(np.ndarray, np.bool_(delivered)), y,
+                                            cast(np.ndarray, np.int64(mode)))
+        detect.residual_control(self.res, u)
+        self.det_state, stat, defined, alarm = self.det.step(self.det_state, z, tested)
+        out = DetectorStatus(k=k, tested=bool(tested), z=float(z), statistic=float(stat), defined=bool(defined),
+                             alarm=bool(alarm), threshold=float(self.det.threshold))
+        stamp(out.header, k, self.dt_ns)
+        self.send(self._det_pub, out)
+        if alarm:
+            self.get_logger().warning(f"detector {self.det.name} alarm at k={k}: statistic {float(stat):.4g} > "
+                                      f"{self.det.threshold:.4g}")
+
+
+def make(done: Future) -> ControllerNode:
+    return ControllerNode()
+
+
+main = spin.console_main(make)

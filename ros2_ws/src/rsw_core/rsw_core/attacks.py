@@ -4,21 +4,27 @@ Every random draw of a run is made up front from the run's attack stream (see rn
 attacker node and the vectorized simulator consume identical numbers. What depends on the run
 (the state, the switching signal, what the attacker has recorded) enters through `Attacker.step`,
 which both call once per step with arrays of any batch shape: the node with shape (), the
-simulator with (R,). A DoS model and a deception model are two small classes behind the
-`DosProcess` and `DeceptionProcess` protocols, picked by name from the scenario.
+simulator with (R,). A DoS model and a deception model are plug-ins (rsw_core.attack_models, one
+module each) whose processes follow the `DosProcess` and `DeceptionProcess` protocols, picked by name
+from the scenario through the registry.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+# attack_models' processes call this module's primitives and Attacker calls the registry, both only
+# at run time, so the two modules may import each other in either order.
+from rsw_core import attack_models
+from rsw_core.attack_models.base import DeceptionProcess, DosProcess
 from rsw_core.linalg import Array, matvec, sqnorm
 from rsw_core.rng import Stream, stream
-from rsw_core.scenario import AttackSpec, Scenario
+
+if TYPE_CHECKING:
+    from rsw_core.scenario import AttackSpec, Scenario
 
 BoolArray = np.ndarray
 
@@ -35,20 +41,28 @@ class AttackDraws:
         return self.uniform[..., k, :], self.direction[..., k, :], self.radius[..., k]
 
 
-def draw(seed: int, run_index: int, steps: int, n_x: int) -> AttackDraws:
-    g = stream(seed, run_index, Stream.ATTACK)
-    uniform = g.random((steps, 2))
-    direction = g.standard_normal((steps, n_x))
+def _draw_into(g: np.random.Generator, uniform: Array, direction: Array, radius: Array) -> None:
+    """Fill one run's (steps, 2), (steps, n_x) and (steps,) draws from its attack stream, in this order."""
+    g.random(out=uniform)
+    g.standard_normal(out=direction)
+    g.random(out=radius)
     # The power is taken here, per run, so the graph and the batch apply it to identical
     # arrays; the per-step code then needs only + - * / sqrt, which are exact everywhere.
-    radius = g.random(steps) ** (1.0 / n_x)
-    return AttackDraws(uniform, direction, radius)
+    radius **= 1.0 / direction.shape[-1]  # `**` as before (numpy takes sqrt for 0.5)
+
+
+def draw(seed: int, run_index: int, steps: int, n_x: int) -> AttackDraws:
+    d = AttackDraws(np.empty((steps, 2)), np.empty((steps, n_x)), np.empty(steps))
+    _draw_into(stream(seed, run_index, Stream.ATTACK), d.uniform, d.direction, d.radius)
+    return d
 
 
 def draw_batch(seed: int, runs: int, steps: int, n_x: int, first_run: int = 0) -> AttackDraws:
-    parts = [draw(seed, first_run + r, steps, n_x) for r in range(runs)]
-    return AttackDraws(np.stack([p.uniform for p in parts]), np.stack([p.direction for p in parts]),
-                       np.stack([p.radius for p in parts]))
+    """Every run's `draw`, (runs, steps, ...), written in place: no per-run temporaries, no stacking."""
+    uniform, direction, radius = np.empty((runs, steps, 2)), np.empty((runs, steps, n_x)), np.empty((runs, steps))
+    for r in range(runs):
+        _draw_into(stream(seed, first_run + r, Stream.ATTACK), uniform[r], direction[r], radius[r])
+    return AttackDraws(uniform, direction, radius)
 
 
 def alpha_flag(spec: AttackSpec, uniform: Array) -> BoolArray:
@@ -160,153 +174,7 @@ def channel(spec: AttackSpec, x: Array, uniform: Array, direction: Array, radius
     return ChannelOutput(alpha=alpha, beta=beta, x_a=x_a, delivered=~beta, measured=measured)
 
 
-# ---------------------------------------------------------------- pluggable processes
-
-
-class DosProcess(Protocol):
-    """Decides beta(k) from step k's uniforms and the mode sigma(k) the packet carries."""
-
-    def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray: ...
-
-
-class DeceptionProcess(Protocol):
-    """Decides alpha(k) and x_a(k); may read (and remember) the true state x(k)."""
-
-    def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
-             radius: Array) -> tuple[BoolArray, Array]: ...
-
-
-class BernoulliDos:
-    """The paper's DoS: beta(k) i.i.d. with P = beta_bar (dependent: disjoint from alpha's draw)."""
-
-    def __init__(self, sc: Scenario, batch: tuple[int, ...]) -> None:
-        self.spec = sc.attack
-
-    def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
-        return beta_flag(self.spec, uniform)
-
-
-def gilbert_elliott_probs(beta_bar: float, burst: float) -> tuple[float, float]:
-    """(P(drop | last kept), P(drop | last dropped)) of the chain with mean rate beta_bar, mean burst `burst`.
-
-    Bursts end with probability 1/burst, so their length is geometric with mean `burst`; the entry
-    probability then follows from the stationary drop rate pi_bad = p / (p + 1/burst) = beta_bar.
-    burst = 1/(1 - beta_bar) gives both probabilities beta_bar: the Bernoulli channel itself.
-    """
-    stay = 1.0 - 1.0 / burst
-    enter = beta_bar / (burst * (1.0 - beta_bar))
-    return enter, stay
-
-
-class GilbertElliottDos:
-    """Bursty DoS: a two-state Markov channel, dropping every packet in its bad state, started stationary."""
-
-    def __init__(self, sc: Scenario, batch: tuple[int, ...]) -> None:
-        assert sc.attack.dos.burst is not None
-        self.beta_bar = sc.attack.beta_bar
-        self.enter, self.stay = gilbert_elliott_probs(sc.attack.beta_bar, sc.attack.dos.burst)
-        self.prev = np.zeros(batch, dtype=bool)
-
-    def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
-        u = uniform[..., 1]
-        beta = u < self.beta_bar if k == 0 else np.where(self.prev, u < self.stay, u < self.enter)
-        self.prev = np.asarray(beta)
-        return beta
-
-
-class BudgetedDos:
-    """DoS within frequency and duration bounds, placed where it hurts: right after each mode switch.
-
-    In every `window` consecutive steps at most `max_intervals` intervals start and at most `max_steps`
-    steps are attacked; an interval lasts `length` steps unless the step budget ends it first. After a
-    switch the controller keeps the old mode's gain for as long as the packets are dropped, the
-    asynchronous case the paper's guarantee pays for with rho_u; a budget-bound attacker spends its
-    budget exactly there. The counts are kept over a ring of the last `window` steps, so the bounds
-    hold for every window, not only aligned ones.
-    """
-
-    def __init__(self, sc: Scenario, batch: tuple[int, ...]) -> None:
-        d = sc.attack.dos
-        assert d.window is not None and d.max_intervals is not None and d.max_steps is not None
-        assert d.length is not None
-        self.d = d
-        self.W = d.window
-        self.attacked = np.zeros((*batch, self.W), dtype=bool)
-        self.started = np.zeros((*batch, self.W), dtype=bool)
-        self.n_attacked = np.zeros(batch, dtype=np.int64)
-        self.n_started = np.zeros(batch, dtype=np.int64)
-        self.remaining = np.zeros(batch, dtype=np.int64)
-        self.prev_sigma: np.ndarray | None = None
-
-    def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
-        d, slot = self.d, k % self.W
-        sigma = np.asarray(sigma)
-        # Counts over steps k-W+1 .. k-1: drop what step k-W left in this slot.
-        n_att = self.n_attacked - self.attacked[..., slot]
-        n_start = self.n_started - self.started[..., slot]
-        if d.placement == "after_switch":
-            trigger = (sigma != self.prev_sigma) if self.prev_sigma is not None else np.zeros(sigma.shape, dtype=bool)
-        else:
-            assert d.start_prob is not None
-            trigger = uniform[..., 1] < d.start_prob
-        start = (self.remaining == 0) & trigger & (n_start < d.max_intervals)
-        remaining = np.where(start, d.length, self.remaining)
-        beta = (remaining > 0) & (n_att < d.max_steps)
-        started = start & beta
-        self.remaining = np.where(beta, remaining - 1, 0)
-        self.attacked[..., slot] = beta
-        self.started[..., slot] = started
-        self.n_attacked = n_att + beta
-        self.n_started = n_start + started
-        self.prev_sigma = sigma.copy()
-        return beta
-
-
-class BernoulliDeception:
-    """The paper's deception: alpha(k) i.i.d. with P = alpha_bar, x_a from the scenario's generator."""
-
-    def __init__(self, sc: Scenario, batch: tuple[int, ...]) -> None:
-        self.sc = sc
-        self.mats = adaptive_matrices(sc) if sc.attack.generator == "adaptive" else None
-
-    def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
-             radius: Array) -> tuple[BoolArray, Array]:
-        spec = self.sc.attack
-        alpha = alpha_flag(spec, uniform)
-        if self.mats is not None:
-            return alpha, adaptive_value(self.sc, self.mats, x, sigma, direction)
-        return alpha, deception_value(spec, x, direction, radius)
-
-
-class ReplayDeception:
-    """Replay: record the true states of a window, later send them again, cyclically, in place of x(k).
-
-    Every replayed value was once a true state, so it looks plausible, and it is not bounded by the
-    deception bound; the paper's analysis does not cover it. No randomness: the draws are ignored.
-    """
-
-    def __init__(self, sc: Scenario, batch: tuple[int, ...]) -> None:
-        d = sc.attack.deception
-        assert d.record_from is not None and d.window is not None and d.start is not None
-        self.d = d
-        self.end = np.inf if d.duration is None else d.start + d.duration
-        self.buffer = np.zeros((*batch, d.window, sc.n_x))
-
-    def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
-             radius: Array) -> tuple[BoolArray, Array]:
-        d = self.d
-        assert d.record_from is not None and d.window is not None and d.start is not None
-        if d.record_from <= k < d.record_from + d.window:
-            self.buffer[..., k - d.record_from, :] = x
-        active = d.start <= k < self.end
-        x_a = self.buffer[..., (k - d.start) % d.window, :].copy() if active else np.zeros_like(x)
-        return np.full(np.shape(x)[:-1], active, dtype=bool), x_a
-
-
-DOS_PROCESSES: dict[str, Callable[[Scenario, tuple[int, ...]], DosProcess]] = {
-    "bernoulli": BernoulliDos, "gilbert_elliott": GilbertElliottDos, "budgeted": BudgetedDos}
-DECEPTION_PROCESSES: dict[str, Callable[[Scenario, tuple[int, ...]], DeceptionProcess]] = {
-    "bernoulli": BernoulliDeception, "replay": ReplayDeception}
+# ---------------------------------------------------------------- the attacked channel
 
 
 class Attacker:
@@ -315,8 +183,8 @@ class Attacker:
     def __init__(self, sc: Scenario, draws: AttackDraws) -> None:
         batch = tuple(draws.uniform.shape[:-2])
         self.draws = draws
-        self.dos = DOS_PROCESSES[sc.attack.dos.model](sc, batch)
-        self.deception = DECEPTION_PROCESSES[sc.attack.deception.model](sc, batch)
+        self.dos: DosProcess = attack_models.DOS_MODELS[sc.attack.dos.model].process(sc, batch)
+        self.deception: DeceptionProcess = attack_models.DECEPTION_MODELS[sc.attack.deception.model].process(sc, batch)
 
     def step(self, k: int, x: Array, sigma: np.ndarray) -> ChannelOutput:
         uniform, direction, radius = self.draws.at(k)

@@ -28,3 +28,16 @@ def switched_feedback(K: Array, strategy: IntArray, delivered: np.ndarray, measu
     u = matvec(K[np.asarray(mode) - 1], measured)
     on = np.asarray(delivered) & (np.asarray(strategy) == 1)
     return np.where(on[..., None], u, 0.0)
+
+
+def step(K: Array, strategy_law: bool, delivered: np.ndarray, measured: Array, measured_mode: IntArray,
+         strategy: IntArray, xbar_prev: Array, sbar_prev: IntArray) -> tuple[Array, IntArray, Array]:
+    """One controller step of eq. (3): (xbar(k), sigma_bar(k), u(k)).
+
+    The controller node (batch shape ()) and the simulator (batch shape (R,)) both call this, so which
+    law applies is decided here alone: with `strategy_law` (the state and mixed laws of Section 3.2,
+    `Scenario.strategy_law`) the packet's strategy selects u, otherwise u = K_{sigma_bar} xbar.
+    """
+    xbar, sbar = hold(delivered, measured, measured_mode, xbar_prev, sbar_prev)
+    u = switched_feedback(K, strategy, delivered, measured, sbar) if strategy_law else feedback(K, sbar, xbar)
+    return xbar, sbar, u

@@ -8,17 +8,22 @@ and verified by its successor. Only steps with a verified prediction count as te
 deception estimate is exact per test and unbiased (whether a step is tested does not depend on
 its own attack). This needs every A_s invertible: a false anchor in a null space would go unseen.
 
-Vectorized over leading batch axes with linalg's fixed-order sums and elementwise ufuncs, so
-the monitor node (batch ()) and `run` on R trajectories give bit-identical numbers.
+Written once over two kinds of operand (see _Ops): Python scalars for one run (batch (), the
+controller node, about 10 us a slot) and numpy arrays for a batch ((R,), `run`, the simulator),
+with linalg's fixed-order sums and IEEE elementwise operations only, so both give bit-identical
+numbers. The window estimates keep running sums of their rings instead of summing the rings.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
-from rsw_core.linalg import Array, matvec, sqnorm
+from rsw_core.linalg import Array
 
 IntArray = np.ndarray
 
@@ -40,24 +45,37 @@ class MonitorSpec:
     tol: float = 1e-9  # residual test: consistent iff ||y - pred|| <= tol * (1 + ||pred||)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MonitorState:
-    pred: Array  # (..., n_x) one-step prediction of the current state
-    have: np.ndarray  # bool: pred exists (the previous packet arrived)
-    verified: np.ndarray  # bool: the chain behind pred is verified
-    slots: IntArray  # int64 counters
-    lost: IntArray
-    tested: IntArray
-    flagged: IntArray
-    beyond: IntArray
-    ring_lost: np.ndarray  # (..., window) bool, slot k at k % window
-    ring_tested: np.ndarray
-    ring_flagged: np.ndarray
-    alarm: IntArray  # the alarm bits after the previous slot (hysteresis)
+    """One run's (batch ()) monitor state as Python scalars, or R runs' ((R,)) as arrays.
+
+    The rings are written in place: `step` consumes the state it is given (nothing keeps old states).
+    """
+
+    pred: tuple[Any, ...]  # n_x components of the one-step prediction of the current state, each of batch shape
+    have: np.ndarray | bool  # pred exists (the previous packet arrived)
+    verified: np.ndarray | bool  # the chain behind pred is verified
+    slots: IntArray | int  # counters
+    lost: IntArray | int
+    tested: IntArray | int
+    flagged: IntArray | int
+    beyond: IntArray | int
+    ring_lost: np.ndarray | list[bool]  # (window, *batch) bool, slot k at k % window
+    ring_tested: np.ndarray | list[bool]
+    ring_flagged: np.ndarray | list[bool]
+    lost_w: IntArray | int  # the rings' sums, kept up to date step by step (exact integers)
+    tested_w: IntArray | int
+    flagged_w: IntArray | int
+    alarm: IntArray | int  # the alarm bits after the previous slot (hysteresis)
+    # One run only: the window estimates by (successes, samples, design); the window bounds both
+    # counts, so after a while every slot's window estimates are found here instead of computed.
+    memo: dict[tuple[int, int, float], tuple[Any, ...]] | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MonitorStatus:
+    """What the monitor publishes for a slot: Python scalars for one run (batch ()), arrays for a batch."""
+
     verdict: IntArray
     residual: Array
     slots: IntArray
@@ -85,101 +103,213 @@ class MonitorStatus:
         return alarm_details(spec, self, kind)
 
 
-def wilson(successes: np.ndarray, n: np.ndarray, z: float | Array) -> tuple[Array, Array]:
-    """Wilson score interval of successes/n; it stays inside [0, 1] and is sane for p = 0 or 1."""
-    n = np.asarray(n, np.float64)
-    s, nn = np.where(n > 0, np.asarray(successes, np.float64), 0.0), np.maximum(n, 1.0)
-    p, z2 = s / nn, z * z
+class _Ops:
+    """The few non-operator functions the monitor's math needs, for one kind of operand.
+
+    The monitor is written once against this interface; `+ - * / <= & | ^` work on both kinds.
+    On Python floats every operation is the same IEEE double operation numpy applies elementwise
+    (sqrt is correctly rounded in both), so one run as scalars equals its row of a batch bit for bit,
+    at a tenth of the cost of numpy on 0-d arrays (the controller node's case).
+    """
+
+    def __init__(self, where: Any, sqrt: Any, minimum: Any, maximum: Any, f64: Any) -> None:
+        self.where, self.sqrt, self.minimum, self.maximum, self.f64 = where, sqrt, minimum, maximum, f64
+
+
+def _py_where(cond: Any, a: Any, b: Any) -> Any:
+    return a if cond else b
+
+
+SCALAR = _Ops(_py_where, math.sqrt, min, max, float)
+BATCH = _Ops(np.where, np.sqrt, np.minimum, np.maximum, lambda v: np.asarray(v, np.float64))
+
+
+def _prepare(ops: _Ops, successes: Any, n: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """(s, n, n > 0, max(n, 1), s / max(n, 1)) as floats: what every interval of successes/n starts from."""
+    n = ops.f64(n)
+    pos = n > 0
+    s, nn = ops.where(pos, ops.f64(successes), 0.0), ops.maximum(n, 1.0)
+    return s, n, pos, nn, s / nn
+
+
+def _wilson(ops: _Ops, prepared: tuple[Any, Any, Any, Any, Any], z: Any, with_high: bool = True) -> tuple[Any, Any]:
+    s, n, pos, nn, p = prepared
+    z2 = z * z
     denom = 1.0 + z2 / nn
     center = (p + z2 / (2.0 * nn)) / denom
-    half = z * np.sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn)) / denom
-    low = np.where(s <= 0.0, 0.0, center - half)
-    high = np.where(s >= n, 1.0, center + half)
-    return np.where(n > 0, low, np.nan), np.where(n > 0, high, np.nan)
+    half = z * ops.sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn)) / denom
+    low = ops.where(pos, ops.where(s <= 0.0, 0.0, center - half), math.nan)
+    if not with_high:
+        return low, None
+    return low, ops.where(pos, ops.where(s >= n, 1.0, center + half), math.nan)
 
 
-def _rate(s: np.ndarray, n: np.ndarray) -> Array:
-    return np.where(n > 0, s / np.maximum(n, 1), np.nan)
+def wilson(successes: np.ndarray, n: np.ndarray, z: float | Array) -> tuple[Array, Array]:
+    """Wilson score interval of successes/n; it stays inside [0, 1] and is sane for p = 0 or 1."""
+    low, high = _wilson(BATCH, _prepare(BATCH, successes, n), z)
+    return low, high
+
+
+def _estimate(spec: MonitorSpec, ops: _Ops, successes: Any, n: Any, design: float) -> tuple[Any, ...]:
+    """(rate, low, high at z, over: the alarm test, above: rate > design) of one estimate successes/n.
+
+    The alarm test: enough samples and even the alarm_z lower bound exceeds the design rate. The
+    rate is s / max(n, 1) of the same doubles the interval uses (NaN without samples, never above).
+    """
+    prepared = _prepare(ops, successes, n)
+    low, high = _wilson(ops, prepared, spec.z)
+    alarm_low = _wilson(ops, prepared, spec.alarm_z, with_high=False)[0]
+    rate = ops.where(prepared[2], prepared[4], math.nan)
+    return rate, low, high, (n >= spec.min_samples) & (alarm_low > design), rate > design
 
 
 def _over(spec: MonitorSpec, s: np.ndarray, n: np.ndarray, design: float) -> np.ndarray:
-    """The alarm test: enough samples and even the alarm_z lower bound exceeds the design rate."""
-    return (n >= spec.min_samples) & (wilson(s, n, spec.alarm_z)[0] > design)
+    """The alarm test of `_estimate` on arrays."""
+    return np.asarray(_estimate(spec, BATCH, s, n, design)[3])
 
 
 def initial(spec: MonitorSpec, n_x: int, batch_shape: tuple[int, ...] = ()) -> MonitorState:
-    ring = np.zeros((*batch_shape, spec.window), bool)
+    if batch_shape == ():
+        return MonitorState(pred=(0.0,) * n_x, have=False, verified=False, slots=0, lost=0, tested=0, flagged=0,
+                            beyond=0, ring_lost=[False] * spec.window, ring_tested=[False] * spec.window,
+                            ring_flagged=[False] * spec.window, lost_w=0, tested_w=0, flagged_w=0, alarm=0,
+                            memo={})
+
+    def ring() -> np.ndarray:
+        return np.zeros((spec.window, *batch_shape), bool)
+
     zero = np.zeros(batch_shape, np.int64)
     no = np.zeros(batch_shape, bool)
-    return MonitorState(pred=np.zeros((*batch_shape, n_x)), have=no, verified=no, slots=zero, lost=zero,
-                        tested=zero, flagged=zero, beyond=zero, ring_lost=ring, ring_tested=ring, ring_flagged=ring,
-                        alarm=zero)
+    return MonitorState(pred=tuple(np.zeros(batch_shape) for _ in range(n_x)), have=no, verified=no, slots=zero,
+                        lost=zero, tested=zero, flagged=zero, beyond=zero, ring_lost=ring(), ring_tested=ring(),
+                        ring_flagged=ring(), lost_w=zero, tested_w=zero, flagged_w=zero, alarm=zero)
 
 
-def _put(ring: np.ndarray, slot: int, value: np.ndarray) -> np.ndarray:
-    out = ring.copy()
-    out[..., slot] = value
+MEMO_LIMIT = 1 << 16  # entries; a window of 100 needs at most 2 x 101 x 101
+
+
+def _window_estimate(spec: MonitorSpec, ops: _Ops, memo: dict[Any, tuple[Any, ...]] | None, successes: Any, n: Any,
+                     design: float) -> tuple[Any, ...]:
+    """`_estimate` of a window count, looked up in the one-run memo when there is one (same floats)."""
+    if memo is None:
+        return _estimate(spec, ops, successes, n, design)
+    key = (successes, n, design)
+    hit = memo.get(key)
+    if hit is None:
+        hit = _estimate(spec, ops, successes, n, design)
+        if len(memo) < MEMO_LIMIT:
+            memo[key] = hit
+    return hit
+
+
+def _sqnorm(v: Sequence[Any]) -> Any:
+    """linalg.sqnorm's fixed-order sum, on a vector given as its components."""
+    acc = v[0] * v[0]
+    for c in v[1:]:
+        acc = acc + c * c
+    return acc
+
+
+def _matvec(m: Any, v: Sequence[Any]) -> list[Any]:
+    """linalg.matvec's fixed-order sums, on components: m[i][j] (scalars or batch arrays) times v[j]."""
+    out = []
+    for row in m:
+        acc = row[0] * v[0]
+        for j in range(1, len(v)):
+            acc = acc + row[j] * v[j]
+        out.append(acc)
     return out
 
 
-def step(spec: MonitorSpec, st: MonitorState, A: Array, B: Array, delivered: np.ndarray, y: Array,
-         mode: IntArray, u: Array) -> tuple[MonitorState, MonitorStatus]:
-    """Judge step k's packet against the prediction, update the counts and predict step k+1."""
-    d = np.asarray(delivered, bool)
-    y = np.where(d[..., None], np.asarray(y, np.float64), 0.0)  # lost slots may carry anything
-    s = np.where(d, np.asarray(mode, np.int64), 1) - 1
-    r = np.sqrt(sqnorm(y - st.pred))
-    ok = r <= spec.tol * (1.0 + np.sqrt(sqnorm(st.pred)))
+def step(spec: MonitorSpec, st: MonitorState, A: Array | list[Any], B: Array | list[Any], delivered: Any, y: Any,
+         mode: Any, u: Any) -> tuple[MonitorState, MonitorStatus]:
+    """Judge step k's packet against the prediction, update the counts and predict step k+1.
+
+    Batch shape () (the node: scalars, A and B may be given as nested lists) or (R,) (arrays).
+    """
+    d: Any
+    y_c: list[Any]
+    u_c: list[Any]
+    s: Any
+    A_s: Any
+    B_s: Any
+    if not isinstance(delivered, np.ndarray) or delivered.ndim == 0:
+        ops = SCALAR
+        d = bool(delivered)
+        y_c = [float(v) for v in y] if d else [0.0] * len(st.pred)  # lost slots may carry anything
+        u_c = [float(v) for v in u]
+        s = (int(mode) if d else 1) - 1
+        A_s = (A if isinstance(A, list) else A.tolist())[s]
+        B_s = (B if isinstance(B, list) else B.tolist())[s]
+    else:
+        ops = BATCH
+        d = np.asarray(delivered, bool)
+        yy = np.where(d[..., None], np.asarray(y, np.float64), 0.0)
+        y_c = [yy[..., j] for j in range(yy.shape[-1])]
+        uu = np.asarray(u, np.float64)
+        u_c = [uu[..., j] for j in range(uu.shape[-1])]
+        s = np.where(d, np.asarray(mode, np.int64), 1) - 1
+        A_all, B_all = np.asarray(A)[s], np.asarray(B)[s]
+        A_s = [[A_all[..., i, j] for j in range(A_all.shape[-1])] for i in range(A_all.shape[-2])]
+        B_s = [[B_all[..., i, j] for j in range(B_all.shape[-1])] for i in range(B_all.shape[-2])]
+    where, sqrt = ops.where, ops.sqrt
+    pred0 = st.pred
+    r = sqrt(_sqnorm([a - b for a, b in zip(y_c, pred0, strict=True)]))
+    ok = r <= spec.tol * (1.0 + sqrt(_sqnorm(pred0)))
     testable = d & st.have
     test = testable & st.verified
-    flag = test & ~ok
-    beyond = flag & (np.sqrt(sqnorm(y)) > spec.bound * (1.0 + 1e-12))
-    verdict = np.where(~d, VERDICT_LOST, np.where(flag, VERDICT_FLAGGED, np.where(
-        test, VERDICT_CONSISTENT, VERDICT_UNTESTED))).astype(np.int64)
+    flag = test & (ok ^ True)
+    beyond = flag & (sqrt(_sqnorm(y_c)) > spec.bound * (1.0 + 1e-12))
+    lost = d ^ True
+    verdict = where(lost, VERDICT_LOST, where(flag, VERDICT_FLAGGED, where(test, VERDICT_CONSISTENT,
+                                                                            VERDICT_UNTESTED)))
     # A flagged packet is ignored: the verified prediction is the true state and stays the anchor.
-    anchor = np.where(flag[..., None], st.pred, y)
-    pred = matvec(A[s], anchor) + matvec(B[s], np.asarray(u, np.float64))
+    anchor = [where(flag, p, v) for p, v in zip(pred0, y_c, strict=True)]
+    pred = [a + b for a, b in zip(_matvec(A_s, anchor), _matvec(B_s, u_c), strict=True)]
     # Every run of a batch has seen the same number of slots, so one ring position serves all.
-    idx = int(np.ravel(st.slots)[0]) % spec.window if np.size(st.slots) else 0
-    new = MonitorState(pred=np.where(d[..., None], pred, st.pred), have=d, verified=testable & (st.verified | ok),
-                       slots=st.slots + 1, lost=st.lost + ~d, tested=st.tested + test, flagged=st.flagged + flag,
-                       beyond=st.beyond + beyond, ring_lost=_put(st.ring_lost, idx, ~d),
-                       ring_tested=_put(st.ring_tested, idx, test), ring_flagged=_put(st.ring_flagged, idx, flag),
-                       alarm=st.alarm)
-    status = _status(spec, new, verdict, np.where(testable, r, np.nan))
-    return replace(new, alarm=status.alarm), status
-
-
-def _status(spec: MonitorSpec, st: MonitorState, verdict: IntArray, residual: Array) -> MonitorStatus:
-    n_w = np.minimum(st.slots, spec.window)
-    lost_w, tested_w, flagged_w = (st.ring_lost.sum(-1), st.ring_tested.sum(-1), st.ring_flagged.sum(-1))
-    # One elementwise pass for all eight intervals (four estimates at z, four at alarm_z): the same
-    # floats as eight separate calls, at an eighth of the per-call overhead in the node's scalar case.
-    succ = np.stack([st.lost, lost_w, st.flagged, flagged_w])
-    size = np.stack([st.slots, n_w, st.tested, tested_w])
-    zs = np.array([spec.z] * 4 + [spec.alarm_z] * 4).reshape((8,) + (1,) * np.ndim(st.slots))
-    low, high = wilson(np.concatenate([succ, succ]), np.concatenate([size, size]), zs)
-    rate = _rate(succ, size)
-    design = np.array([spec.design_beta, spec.design_beta, spec.design_alpha, spec.design_alpha])
-    design = design.reshape((4,) + (1,) * np.ndim(st.slots))
-    over = (size >= spec.min_samples) & (low[4:] > design)
+    idx = (int(np.ravel(st.slots)[0]) if np.size(st.slots) else 0) if ops is BATCH else st.slots
+    idx %= spec.window
+    # Window sums: drop what slot k - window left at idx, add slot k (read before the ring is written).
+    lost_w = st.lost_w - st.ring_lost[idx] + lost
+    tested_w = st.tested_w - st.ring_tested[idx] + test
+    flagged_w = st.flagged_w - st.ring_flagged[idx] + flag
+    st.ring_lost[idx], st.ring_tested[idx], st.ring_flagged[idx] = lost, test, flag
+    slots = st.slots + 1
+    n_w = ops.minimum(slots, spec.window)
+    lost_n, tested_n, flagged_n, beyond_n = st.lost + lost, st.tested + test, st.flagged + flag, st.beyond + beyond
+    # The four estimates: (successes, samples, design rate) cumulative and over the window.
+    est = (_estimate(spec, ops, lost_n, slots, spec.design_beta),
+           _window_estimate(spec, ops, st.memo, lost_w, n_w, spec.design_beta),
+           _estimate(spec, ops, flagged_n, tested_n, spec.design_alpha),
+           _window_estimate(spec, ops, st.memo, flagged_w, tested_w, spec.design_alpha))
+    rate, low, high, over, above = zip(*est, strict=True)
     # Hysteresis: raised on strong evidence (the alarm_z lower bound above the design rate),
     # cleared only when neither the cumulative nor the window estimate is above it any more.
-    above = rate > design  # NaN (no samples) is not above
-    raised = np.where(over[0] | over[1], ALARM_DOS, 0) | np.where(over[2] | over[3], ALARM_DECEPTION, 0)
-    held = (np.where(above[0] | above[1], ALARM_DOS, 0) | np.where(above[2] | above[3], ALARM_DECEPTION, 0)) & st.alarm
-    alarm = raised | held | np.where(st.beyond >= 1, ALARM_BOUND, 0)
-    values = (verdict, residual, st.slots, st.lost, rate[0], low[0], high[0], rate[1], low[1], high[1],
-              st.tested, st.flagged, rate[2], low[2], high[2], rate[3], low[3], high[3], st.beyond,
-              alarm.astype(np.int64), n_w, tested_w)
-    return MonitorStatus(*(np.asarray(v) for v in values))
+    raised = where(over[0] | over[1], ALARM_DOS, 0) | where(over[2] | over[3], ALARM_DECEPTION, 0)
+    held = (where(above[0] | above[1], ALARM_DOS, 0) | where(above[2] | above[3], ALARM_DECEPTION, 0)) & st.alarm
+    alarm = raised | held | where(beyond_n >= 1, ALARM_BOUND, 0)
+    new = MonitorState(pred=tuple(where(d, p, q) for p, q in zip(pred, pred0, strict=True)), have=d,
+                       verified=testable & (st.verified | ok), slots=slots, lost=lost_n, tested=tested_n,
+                       flagged=flagged_n, beyond=beyond_n, ring_lost=st.ring_lost, ring_tested=st.ring_tested,
+                       ring_flagged=st.ring_flagged, lost_w=lost_w, tested_w=tested_w, flagged_w=flagged_w,
+                       alarm=alarm, memo=st.memo)
+    values: tuple[Any, ...] = (
+        verdict, where(testable, r, math.nan), slots, lost_n, rate[0], low[0], high[0], rate[1], low[1], high[1],
+        tested_n, flagged_n, rate[2], low[2], high[2], rate[3], low[3], high[3], beyond_n, alarm, n_w, tested_w)
+    if ops is BATCH:
+        dtypes = _BATCH_DTYPES
+        values = tuple(np.asarray(v, dt) for v, dt in zip(values, dtypes, strict=True))
+    return new, MonitorStatus(*values)
+
+
+_BATCH_DTYPES = tuple(np.float64 if f.type in ("Array", "Array | float") else np.int64 for f in fields(MonitorStatus))
 
 
 def alarm_details(spec: MonitorSpec, status: MonitorStatus, kind: int) -> tuple[Array, Array, Array, float]:
     """(estimate, low, high at alarm_z, design) behind an alarm: the cumulative test if it fired, else the window."""
     if kind == ALARM_BOUND:
         nan = np.full(np.shape(status.beyond_bound), np.nan)
-        return status.beyond_bound.astype(np.float64), nan, nan.copy(), spec.bound
+        return np.asarray(status.beyond_bound, np.float64), nan, nan.copy(), spec.bound
     if kind == ALARM_DOS:
         s, n, design = status.lost, status.slots, spec.design_beta
         rate, rate_w, n_w = status.dos_rate, status.dos_window_rate, status.window_slots

@@ -1,4 +1,4 @@
-"""The switched linear plant x(k+1) = A_sigma x + B_sigma u."""
+"""The switched linear plant x(k+1) = A_sigma x + B_sigma u (+ w(k), the process noise, when given)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import numpy as np
 from rsw_core.linalg import Array, matvec
 
 
-def step(A: Array, B: Array, sigma: np.ndarray, x: Array, u: Array) -> Array:
+def step(A: Array, B: Array, sigma: np.ndarray, x: Array, u: Array, w: Array | None = None) -> Array:
     idx = np.asarray(sigma) - 1
-    return matvec(A[idx], x) + matvec(B[idx], u)
+    nxt = matvec(A[idx], x) + matvec(B[idx], u)
+    return nxt if w is None else nxt + w

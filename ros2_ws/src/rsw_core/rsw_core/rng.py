@@ -15,6 +15,8 @@ import numpy as np
 class Stream(IntEnum):
     ATTACK = 1
     SWITCHING = 2
+    NOISE = 3  # process and measurement noise (rsw_core.noise)
+    CALIBRATION = 4  # detector thresholds calibrated by simulation (rsw_core.detect)
 
 
 def stream(seed: int, run_index: int, purpose: Stream) -> np.random.Generator:

@@ -7,7 +7,6 @@ says what was wrong and what is allowed; nodes and tools only ever see a valid S
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -16,59 +15,27 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rsw_core import attack_models, detect
+from rsw_core.attack_models import Params, ParseContext
 from rsw_core.bounds import alpha_given_delivery
+from rsw_core.fields import ScenarioError as ScenarioError  # re-exported: every caller catches it from here
+from rsw_core.fields import boolean as _bool
+from rsw_core.fields import choice as _choice
+from rsw_core.fields import integer as _integer
+from rsw_core.fields import keys as _keys
+from rsw_core.fields import number as _number
+from rsw_core.fields import per_mode as _per_mode
+from rsw_core.fields import vector as _vector
 from rsw_core.linalg import Array
 from rsw_core.monitor import MonitorSpec
+from rsw_core.noise import NoiseSpec
 from rsw_core.supervisor import SupervisorSpec
 
 DECEPTION_GENERATORS = ("ball", "sphere", "worst_case", "constant", "adaptive")
-DOS_MODELS = ("bernoulli", "gilbert_elliott", "budgeted")
-DECEPTION_MODELS = ("bernoulli", "replay")
-PLACEMENTS = ("after_switch", "random")
-DOS_PARAMS = {"bernoulli": set(), "gilbert_elliott": {"burst"},
-              "budgeted": {"window", "max_intervals", "max_steps", "length", "placement", "start_prob"}}
 BOUND_FORMS = ("gamma", "gamma_squared")
 SWITCHING_KINDS = ("periodic", "random")
 LAWS = ("time", "state", "mixed")
 MAX_STEPS = 10_000_000
-
-
-class ScenarioError(ValueError):
-    """A scenario field is wrong; ``field`` is its dotted path."""
-
-    def __init__(self, field_path: str, message: str) -> None:
-        super().__init__(f"scenario field '{field_path}': {message}")
-        self.field = field_path
-
-
-@dataclass(frozen=True)
-class DosSpec:
-    """The DoS process. bernoulli: the paper's, rate beta_bar. gilbert_elliott: a two-state Markov
-    channel with mean drop rate beta_bar and mean burst length `burst`. budgeted: at most
-    `max_intervals` attack intervals (each at most `length` steps) and `max_steps` attacked steps in
-    any `window` consecutive steps, started after each mode switch or at random (`start_prob`)."""
-
-    model: str = "bernoulli"
-    burst: float | None = None
-    window: int | None = None
-    max_intervals: int | None = None
-    max_steps: int | None = None
-    length: int | None = None
-    placement: str = "after_switch"
-    start_prob: float | None = None
-
-
-@dataclass(frozen=True)
-class DeceptionSpec:
-    """The deception process. bernoulli: the paper's (rate alpha_bar, value from `generator`).
-    replay: the true states of steps record_from..record_from+window-1 are recorded and sent,
-    cyclically, in place of the true state from step `start` for `duration` steps (None: to the end)."""
-
-    model: str = "bernoulli"
-    record_from: int | None = None
-    window: int | None = None
-    start: int | None = None
-    duration: int | None = None
 
 
 @dataclass(frozen=True)
@@ -82,8 +49,9 @@ class AttackSpec:
     # The paper prints ||x_a|| <= gamma^2 but its proofs use x_a^T x_a <= gamma^2, i.e.
     # ||x_a|| <= gamma; "gamma" is the default, "gamma_squared" reproduces the print.
     bound_form: str = "gamma"
-    dos: DosSpec = field(default_factory=DosSpec)
-    deception: DeceptionSpec = field(default_factory=DeceptionSpec)
+    # The DoS and deception models' typed parameters (see rsw_core.attack_models); .model is the name.
+    dos: Params = field(default_factory=lambda: attack_models.default_params("dos"))
+    deception: Params = field(default_factory=lambda: attack_models.default_params("deception"))
 
     @property
     def bound(self) -> float:
@@ -121,6 +89,16 @@ class MonitorParams:
 
 
 @dataclass(frozen=True)
+class DetectorParams:
+    """The residual detector the controller node hosts (rsw_core.detect); `rsw detect` calibrates threshold."""
+
+    kind: str
+    threshold: float
+    window: int = detect.DEFAULT_WINDOW
+    bias: float | None = None
+
+
+@dataclass(frozen=True)
 class DesignSpec:
     rho_s: float | None = None
     rho_u: float | None = None
@@ -151,6 +129,15 @@ class Scenario:
     # The controller's Lyapunov matrices P_p (design certificate); the adaptive deception targets them.
     P: Array | None = None
     monitor: MonitorParams = field(default_factory=lambda: MonitorParams())
+    # Process and measurement noise (rsw_core.noise); the default is the paper's noise-free loop.
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+    # A residual detector hosted in the controller node (needs noise); None: none, as before.
+    detector: DetectorParams | None = None
+
+    def detector_spec(self) -> detect.Detector | None:
+        """The hosted detector, or None."""
+        d = self.detector
+        return None if d is None else detect.make(d.kind, d.threshold, self.n_x, d.window, d.bias)
 
     @property
     def design_rates(self) -> tuple[float, float]:
@@ -166,6 +153,11 @@ class Scenario:
         a_deliv = alpha_given_delivery(a, b, self.attack.dependent)
         return MonitorSpec(design_alpha=a_deliv, design_beta=b, bound=self.attack.bound,
                            window=mp.window, z=mp.z, alarm_z=mp.alarm_z, min_samples=mp.min_samples, tol=mp.tol)
+
+    @property
+    def strategy_law(self) -> bool:
+        """Whether the controller follows the packet's strategy (state and mixed laws) or u = K x̄ (time law)."""
+        return self.supervisor_spec() is not None
 
     def supervisor_spec(self) -> SupervisorSpec | None:
         """The supervisor of the state/mixed laws, or None under the time-dependent law."""
@@ -209,12 +201,12 @@ class Scenario:
         }
         if self.attack.constant is not None:
             attack["constant"] = list(self.attack.constant)
-        if self.attack.dos != DosSpec():
-            dos = self.attack.dos
-            attack["dos"] = {"model": dos.model, **{k: v for k, v in vars(dos).items()
-                                                    if k in DOS_PARAMS[dos.model] and v is not None}}
-        if self.attack.deception != DeceptionSpec():
-            attack["deception"] = {k: v for k, v in vars(self.attack.deception).items() if v is not None}
+        blocks: tuple[tuple[attack_models.Kind, Params], ...] = (("dos", self.attack.dos),
+                                                                 ("deception", self.attack.deception))
+        for kind, params in blocks:
+            block = attack_models.block_to_dict(kind, params)
+            if block is not None:
+                attack[kind] = block
         switching: dict[str, Any] = {
             "law": self.switching.law,
             "kind": self.switching.kind,
@@ -249,6 +241,11 @@ class Scenario:
             out["supervisor"] = sup
         if self.monitor != MonitorParams():
             out["monitor"] = dict(vars(self.monitor))
+        if self.noise.active:
+            out["noise"] = {k: v.tolist() for k, v in (("process", self.noise.process),
+                                                       ("measurement", self.noise.measurement)) if v is not None}
+        if self.detector is not None:
+            out["detector"] = {k: v for k, v in vars(self.detector).items() if v is not None}
         if self.warnings:
             out["warnings"] = list(self.warnings)
         return out
@@ -257,106 +254,11 @@ class Scenario:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
 
 
-# ---------------------------------------------------------------- field checkers
-
-
-def _keys(data: Any, where: str, allowed: set[str], required: set[str]) -> dict[str, Any]:
-    if not isinstance(data, dict):
-        raise ScenarioError(where or "<top>", f"must be a mapping, got {type(data).__name__}")
-    for key in data:
-        if key not in allowed:
-            hint = ", ".join(sorted(allowed))
-            raise ScenarioError(_join(where, str(key)), f"unknown key; allowed keys here: {hint}")
-    for key in sorted(required):
-        if key not in data:
-            raise ScenarioError(_join(where, key), "is required but missing")
-    return data
-
-
-def _join(where: str, key: str) -> str:
-    return f"{where}.{key}" if where else key
-
-
-def _number(value: Any, where: str, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(where, f"must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(where, f"must be finite, got {value!r}")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        rng = f"({lo}, {hi if hi is not None else 'inf'}]" if lo_open else f"[{lo}, {hi if hi is not None else 'inf'}]"
-        raise ScenarioError(where, f"must be in {rng}, got {value!r}")
-    if hi is not None and v > hi:
-        raise ScenarioError(where, f"must be in [{lo}, {hi}], got {value!r}")
-    return v
-
-
-def _integer(value: Any, where: str, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(where, f"must be an integer, got {value!r}")
-    if value < lo or (hi is not None and value > hi):
-        raise ScenarioError(where, f"must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {value}")
-    return int(value)
-
-
-def _bool(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise ScenarioError(where, f"must be true or false, got {value!r}")
-    return value
-
-
-def _choice(value: Any, where: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ScenarioError(where, f"must be one of {', '.join(allowed)}; got {value!r}")
-    return str(value)
-
-
-def _vector(value: Any, where: str, n: int | None = None) -> Array:
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(where, f"must be a non-empty list of numbers, got {value!r}")
-    arr = np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)], dtype=np.float64)
-    if n is not None and arr.shape[0] != n:
-        raise ScenarioError(where, f"must have length n_x = {n}, got {arr.shape[0]}")
-    return arr
-
-
-def _matrix(value: Any, where: str, rows: int | None, cols: int | None) -> Array:
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(where, f"must be a non-empty list of rows, got {value!r}")
-    out = []
-    for i, row in enumerate(value):
-        if not isinstance(row, list) or not row:
-            raise ScenarioError(f"{where}[{i}]", f"must be a non-empty list of numbers, got {row!r}")
-        out.append([_number(v, f"{where}[{i}][{j}]") for j, v in enumerate(row)])
-    widths = {len(r) for r in out}
-    if len(widths) != 1:
-        raise ScenarioError(where, f"rows have different lengths {sorted(widths)}")
-    arr = np.array(out, dtype=np.float64)
-    if rows is not None and arr.shape[0] != rows:
-        raise ScenarioError(where, f"must have {rows} rows, got {arr.shape[0]}")
-    if cols is not None and arr.shape[1] != cols:
-        raise ScenarioError(where, f"must have {cols} columns, got {arr.shape[1]}")
-    return arr
-
-
-def _per_mode(value: Any, where: str, m: int | None, rows: int | None, cols: int | None,
-              what: str) -> Array:
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(where, f"must be a non-empty list with one {what} per mode")
-    if m is not None and len(value) != m:
-        raise ScenarioError(where, f"must list one {what} per mode ({m} modes, from system.A), got {len(value)}")
-    mats = [_matrix(v, f"{where}[{i}]", rows, cols) for i, v in enumerate(value)]
-    shapes = {a.shape for a in mats}
-    if len(shapes) != 1:
-        raise ScenarioError(where, f"all modes must have the same shape, got {sorted(shapes)}")
-    return np.stack(mats)
-
-
 # ---------------------------------------------------------------- parsing
 
 _TOP = {"name", "description", "sample_time", "system", "controller", "attack", "switching",
-        "x0", "steps", "seed", "design", "stated", "supervisor", "warnings", "monitor"}
+        "x0", "steps", "seed", "design", "stated", "supervisor", "warnings", "monitor", "noise",
+        "detector"}
 _STATED = {"tau_d_star", "epsilon", "psi", "ell"}
 
 
@@ -419,9 +321,10 @@ def from_dict(data: Any) -> Scenario:
     if generator == "adaptive" and P is None:
         raise ScenarioError("controller.P", "is required with attack.generator: adaptive (the V(x) = x^T P_p x "
                                             "it attacks); `rsw design SCENARIO --write OUT` writes it")
-    dos = _dos(att.get("dos", {}), beta, dependent)
     steps_hint = d.get("steps") if isinstance(d.get("steps"), int) else None
-    deception = _deception(att.get("deception", {}), dependent, steps_hint)
+    ctx = ParseContext(alpha_bar=alpha, beta_bar=beta, dependent=dependent, steps=steps_hint)
+    dos = attack_models.parse_block("dos", att.get("dos", {}), ctx)
+    deception = attack_models.parse_block("deception", att.get("deception", {}), ctx)
     attack = AttackSpec(alpha, beta, gamma, dependent, generator, constant, bound_form, dos, deception)
 
     sw = _keys(d.get("switching", {}), "switching", {"law", "kind", "dwell", "dwell_max", "initial_mode"}, set())
@@ -478,79 +381,47 @@ def from_dict(data: Any) -> Scenario:
             raise ScenarioError("supervisor", f"is required with switching.law: {law} (Q_p of Theorem 3, mu)")
         if kind != "periodic":
             raise ScenarioError("switching.kind", f"must be periodic with switching.law: {law}")
+    noise = _noise(d.get("noise", {}), m, n_x)
+    detector = None
+    if "detector" in d:
+        det = _keys(d["detector"], "detector", {"kind", "threshold", "window", "bias"}, {"kind", "threshold"})
+        detector = DetectorParams(
+            kind=_choice(det["kind"], "detector.kind", detect.DETECTORS),
+            threshold=_number(det["threshold"], "detector.threshold", 0.0, lo_open=True),
+            window=_integer(det.get("window", detect.DEFAULT_WINDOW), "detector.window", 1, 100_000),
+            bias=_number(det["bias"], "detector.bias", 0.0, lo_open=True) if det.get("bias") is not None else None)
+        if not noise.active:
+            raise ScenarioError("detector", "needs a noise block (noise.process and/or noise.measurement): on the "
+                                            "noise-free loop the online monitor's residual test is exact")
+        detect.ResidualModel(A, B, noise.process, noise.measurement)  # a singular residual covariance is refused
     warn = d.get("warnings", [])
     if not isinstance(warn, list) or not all(isinstance(w, str) for w in warn):
         raise ScenarioError("warnings", "must be a list of strings")
     return Scenario(name=name, A=A, B=B, K=K, x0=x0, xbar0=xbar0, attack=attack, switching=switching,
                     steps=steps, seed=seed, sample_time=sample_time, description=description,
                     design=design, stated=stated, supervisor=supervisor, warnings=tuple(warn), P=P,
-                    monitor=monitor)
+                    monitor=monitor, noise=noise, detector=detector)
 
 
-def _dos(data: Any, beta: float, dependent: bool) -> DosSpec:
-    where = "attack.dos"
-    keys = {"model", "burst", "window", "max_intervals", "max_steps", "length", "placement", "start_prob"}
-    ds = _keys(data, where, keys, set())
-    model = _choice(ds.get("model", "bernoulli"), f"{where}.model", DOS_MODELS)
-    per_model = DOS_PARAMS
-    for key in ds:
-        if key != "model" and key not in per_model[model]:
-            allowed = ", ".join(sorted(per_model[model])) or "none"
-            raise ScenarioError(f"{where}.{key}",
-                                f"is not a parameter of DoS model {model!r} (its parameters: {allowed})")
-    if dependent and model != "bernoulli":
-        raise ScenarioError("attack.dependent", f"dependent attacks split one Bernoulli draw; DoS model {model!r} "
-                                                "needs attack.dependent: false")
-    if model == "bernoulli":
-        return DosSpec()
-    if model == "gilbert_elliott":
-        if "burst" not in ds:
-            raise ScenarioError(f"{where}.burst", "is required with model gilbert_elliott (mean burst length, steps)")
-        if beta >= 1.0:
-            raise ScenarioError("attack.beta_bar", "must be < 1 with DoS model gilbert_elliott (the good state "
-                                                   "must be reachable)")
-        least = max(1.0, beta / (1.0 - beta))
-        burst = _number(ds["burst"], f"{where}.burst", least)
-        return DosSpec(model=model, burst=burst)
-    for key in ("window", "max_intervals", "max_steps", "length"):
-        if key not in ds:
-            raise ScenarioError(f"{where}.{key}", "is required with model budgeted")
-    window = _integer(ds["window"], f"{where}.window", 1, 1_000_000)
-    max_steps = _integer(ds["max_steps"], f"{where}.max_steps", 0, window)
-    spec = DosSpec(model=model, window=window,
-                   max_intervals=_integer(ds["max_intervals"], f"{where}.max_intervals", 0, window),
-                   max_steps=max_steps, length=_integer(ds["length"], f"{where}.length", 1, window),
-                   placement=_choice(ds.get("placement", "after_switch"), f"{where}.placement", PLACEMENTS))
-    if spec.placement == "random":
-        if "start_prob" not in ds:
-            raise ScenarioError(f"{where}.start_prob", "is required with placement random")
-        return DosSpec(**{**vars(spec), "start_prob": _number(ds["start_prob"], f"{where}.start_prob", 0.0, 1.0)})
-    if "start_prob" in ds:
-        raise ScenarioError(f"{where}.start_prob", "is only allowed with placement random")
-    return spec
-
-
-def _deception(data: Any, dependent: bool, steps: int | None) -> DeceptionSpec:
-    where = "attack.deception"
-    ds = _keys(data, where, {"model", "record_from", "window", "start", "duration"}, set())
-    model = _choice(ds.get("model", "bernoulli"), f"{where}.model", DECEPTION_MODELS)
-    if model == "bernoulli":
-        for key in ds:
-            if key != "model":
-                raise ScenarioError(f"{where}.{key}", "is only a parameter of deception model 'replay'")
-        return DeceptionSpec()
-    if dependent:
-        raise ScenarioError("attack.dependent", "replay is not a Bernoulli deception; needs attack.dependent: false")
-    for key in ("record_from", "window", "start"):
-        if key not in ds:
-            raise ScenarioError(f"{where}.{key}", "is required with model replay")
-    record_from = _integer(ds["record_from"], f"{where}.record_from", 0)
-    window = _integer(ds["window"], f"{where}.window", 1)
-    start = _integer(ds["start"], f"{where}.start", record_from + window)
-    duration = _integer(ds["duration"], f"{where}.duration", 1) if ds.get("duration") is not None else None
-    if steps is not None and start >= steps:
-        raise ScenarioError(f"{where}.start", f"replay would start at step {start}, after the run's {steps} steps")
-    return DeceptionSpec(model=model, record_from=record_from, window=window, start=start, duration=duration)
+def _noise(data: Any, m: int, n_x: int) -> NoiseSpec:
+    """noise: {process: W_p per mode, measurement: V_p per mode}, each symmetric positive semidefinite."""
+    nd = _keys(data, "noise", {"process", "measurement"}, set())
+    covs: dict[str, Array] = {}
+    for key in ("process", "measurement"):
+        if key not in nd:
+            continue
+        where = f"noise.{key}"
+        cov = _per_mode(nd[key], where, m, n_x, n_x, "n_x x n_x covariance")
+        for i, c in enumerate(cov):
+            scale = max(1.0, float(np.abs(c).max()))
+            if not np.allclose(c, c.T, rtol=1e-9, atol=1e-12):
+                raise ScenarioError(f"{where}[{i}]", "must be symmetric (a covariance matrix)")
+            low = float(np.linalg.eigvalsh((c + c.T) / 2).min())
+            if low < -1e-12 * scale:
+                raise ScenarioError(f"{where}[{i}]", f"must be positive semidefinite (a covariance matrix); its "
+                                                     f"smallest eigenvalue is {low:.6g}")
+        covs[key] = cov
+    return NoiseSpec(process=covs.get("process"), measurement=covs.get("measurement"))
 
 
 def builtin_names() -> list[str]:

@@ -6,11 +6,12 @@ plant.step) on batched arrays, so run r here equals the graph run with run_index
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
-from rsw_core import attacks, control, monitor, plant, supervisor, switching
+from rsw_core import attacks, control, detect, monitor, noise, plant, supervisor, switching
 from rsw_core.linalg import Array, sqnorm
 from rsw_core.scenario import Scenario
 
@@ -26,16 +27,36 @@ class Trajectories:
     x_a: Array  # (R, N, n_x) injected value (valid where alpha)
     held: np.ndarray  # (R, N)
     strategy: np.ndarray  # (R, N+1): 1 feedback, 2 u = 0 (state-dependent switching)
+    y: Array | None = None  # (R, N, n_x) the sensor's y(k) = x(k) + v(k); None without measurement noise
+
+    @property
+    def sensed(self) -> Array:
+        """(R, N, n_x) what the sensor sent at steps 0..N-1 (the true state without measurement noise)."""
+        return self.x[:, :-1] if self.y is None else self.y
+
+    @property
+    def received(self) -> Array:
+        """(R, N, n_x) the value in the controller's packet (valid where delivered): x_a or y."""
+        return np.where(self.alpha[..., None], self.x_a, self.sensed)
+
+    @staticmethod
+    def concat(parts: list[Trajectories]) -> Trajectories:
+        """Batches of runs (first_run = 0, b, 2b, ...) joined in run order: the same as one call for all runs."""
+        def join(name: str) -> Any:
+            arrays = [getattr(p, name) for p in parts]
+            return None if any(a is None for a in arrays) else np.concatenate(arrays)  # y: None without noise
+
+        return Trajectories(**{f.name: join(f.name) for f in fields(Trajectories)})
 
     @property
     def ms_x(self) -> Array:
         """E||x(k)||^2 over runs, k = 0..N."""
-        return sqnorm(self.x).mean(axis=0)
+        return np.asarray(sqnorm(self.x).mean(axis=0), dtype=np.float64)
 
     @property
     def chi(self) -> Array:
         """The paper's ||chi(k)|| = ||sum_i x^i(k)|| / R."""
-        return np.sqrt(sqnorm(self.x.sum(axis=0))) / self.x.shape[0]
+        return np.asarray(np.sqrt(sqnorm(self.x.sum(axis=0))) / self.x.shape[0], dtype=np.float64)
 
 
 def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | None = None,
@@ -45,44 +66,65 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
     R, n, m = runs, sc.n_x, sc.n_u
     draws = attacks.draw_batch(s, R, n_steps, n, first_run)
     attacker = attacks.Attacker(sc, draws)
+    nz = noise.Noise(sc.noise, s, first_run, R, n_steps, n)
     sigma = switching.time_schedule_batch(sc.switching, sc.n_modes, n_steps, s, R, first_run)
 
-    x = np.empty((R, n_steps + 1, n))
-    u = np.empty((R, n_steps, m))
-    x_a = np.empty((R, n_steps, n))
-    sbar_all = np.empty((R, n_steps), dtype=np.int64)
-    alpha = np.empty((R, n_steps), dtype=bool)
-    beta = np.empty((R, n_steps), dtype=bool)
+    # Step-major buffers while stepping: step k of every run is one contiguous block.
+    x = np.empty((n_steps + 1, R, n))
+    u = np.empty((n_steps, R, m))
+    x_a = np.empty((n_steps, R, n))
+    y = np.empty((n_steps, R, n)) if sc.noise.measurement is not None else None
+    sbar_all = np.empty((n_steps, R), dtype=np.int64)
+    alpha = np.empty((n_steps, R), dtype=bool)
+    beta = np.empty((n_steps, R), dtype=bool)
+    sigma = np.ascontiguousarray(sigma.T)
 
     sup = sc.supervisor_spec()
-    strategy = np.ones((R, n_steps + 1), dtype=np.int64)
+    strategy_law = sup is not None  # == sc.strategy_law, the decision control.step acts on
+    strategy = np.ones((n_steps + 1, R), dtype=np.int64)
     st = supervisor.initial(sup, sc.switching.initial_mode, (R,)) if sup is not None else None
 
-    x[:, 0] = sc.x0
+    x[0] = sc.x0
     xbar = np.broadcast_to(sc.xbar0, (R, n)).copy()
-    sbar = sigma[:, 0].copy()
+    sbar = sigma[0].copy()
     for k in range(n_steps + 1):
-        xk = x[:, k]
+        xk = x[k]
         if st is not None:
             st = supervisor.step(sup, st, xk, k)  # type: ignore[arg-type]
-            sigma[:, k], strategy[:, k] = st.mode, st.strategy
+            sigma[k], strategy[k] = st.mode, st.strategy
         if k == n_steps:
             break
-        ch = attacker.step(k, xk, sigma[:, k])
-        xbar, sbar = control.hold(ch.delivered, ch.measured, sigma[:, k], xbar, sbar)
-        if st is None:
-            uk = control.feedback(sc.K, sbar, xbar)
-        else:
-            uk = control.switched_feedback(sc.K, strategy[:, k], ch.delivered, ch.measured, sbar)
-        x[:, k + 1] = plant.step(sc.A, sc.B, sigma[:, k], xk, uk)
-        u[:, k], x_a[:, k], sbar_all[:, k] = uk, ch.x_a, sbar
-        alpha[:, k], beta[:, k] = ch.alpha, ch.beta
-    return Trajectories(x=x, sigma=sigma, sigma_bar=sbar_all, u=u, alpha=alpha, beta=beta,
-                        x_a=x_a, held=beta.copy(), strategy=strategy)
+        yk = nz.sensed(k, sigma[k], xk)  # the attacker sees (and replaces) what the sensor sends
+        if y is not None:
+            y[k] = yk
+        ch = attacker.step(k, yk, sigma[k])
+        xbar, sbar, uk = control.step(sc.K, strategy_law, ch.delivered, ch.measured, sigma[k], strategy[k],
+                                      xbar, sbar)
+        x[k + 1] = plant.step(sc.A, sc.B, sigma[k], xk, uk, nz.process(k, sigma[k]))
+        u[k], x_a[k], sbar_all[k] = uk, ch.x_a, sbar
+        alpha[k], beta[k] = ch.alpha, ch.beta
+    # Run-major, C-contiguous copies: reductions over runs downstream sum in the order they always did.
+    def runs_first(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.swapaxes(a, 0, 1))
+
+    beta_r = runs_first(beta)
+    return Trajectories(x=runs_first(x), sigma=runs_first(sigma), sigma_bar=runs_first(sbar_all), u=runs_first(u),
+                        alpha=runs_first(alpha), beta=beta_r, x_a=runs_first(x_a), held=beta_r.copy(),
+                        strategy=runs_first(strategy), y=None if y is None else runs_first(y))
 
 
 def monitor_run(sc: Scenario, t: Trajectories) -> dict[str, np.ndarray]:
     """What the controller-side monitor publishes for each simulated run: (R, N) per status field."""
-    delivered = ~t.beta
-    y = np.where(t.alpha[..., None], t.x_a, t.x[:, :-1])
-    return monitor.run(sc.monitor_spec(), sc.A, sc.B, delivered, y, t.sigma[:, :-1], t.u)
+    return monitor.run(sc.monitor_spec(), sc.A, sc.B, ~t.beta, t.received, t.sigma[:, :-1], t.u)
+
+
+def detector_run(sc: Scenario, t: Trajectories) -> dict[str, np.ndarray] | None:
+    """What the controller-hosted detector publishes for each simulated run: (R, N) per status field."""
+    det = sc.detector_spec()
+    if det is None:
+        return None
+    model = detect.ResidualModel.of(sc)
+    z, tested = detect.residuals(model, ~t.beta, t.received, t.sigma[:, :-1], t.u)
+    tr = detect.run(det, z, tested)
+    return {"tested": tr.tested, "z": tr.z, "statistic": tr.statistic, "defined": tr.defined, "alarm": tr.alarm,
+            "threshold": np.full(tr.z.shape, det.threshold)}

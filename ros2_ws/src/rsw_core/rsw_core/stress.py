@@ -12,24 +12,92 @@ what is compared (see bounded_sq).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 import numpy as np
 import yaml
 
-from rsw_core import control
+from rsw_core import attack_models, control
 from rsw_core import scenario as scn
 from rsw_core.linalg import sqnorm
+from rsw_core.psi import Bound, applicable_bound
 from rsw_core.scenario import Scenario, ScenarioError
 from rsw_core.simulate import Trajectories, monitor_run, simulate
 
-MODELS = ("bernoulli", "gilbert_elliott", "budgeted", "replay", "adaptive")
+
+def models() -> tuple[str, ...]:
+    """The --attack choices: the paper's attacks, every other registered DoS and deception model, adaptive."""
+    others = [n for kind in attack_models.KINDS for n in attack_models.registry(kind) if n != attack_models.DEFAULT]
+    return (attack_models.DEFAULT, *others, "adaptive")
+
+
+MODELS = models()
 ATTACK_KEYS = {"alpha_bar", "beta_bar", "gamma", "generator", "bound_form"}
 TAIL_FRACTION = 0.25
+
+
+class TailMetrics(TypedDict):
+    """Tail figures of what psi bounds (over the last TAIL_FRACTION of the steps) against the threshold."""
+
+    tail_steps: int
+    tail_ms: float
+    plant_tail_ms: float  # the same over ||x(k)||^2 alone, for reference
+    max_ms_in_tail: float
+    final_ms: float
+    bound_holds_in_mean: bool
+    runs_exceeding: int
+    fraction_exceeding: float
+    fraction_exceeding_ci95: list[float]  # [low, high], normal approximation
+    worst_run: int
+    worst_run_tail_ms: float
+    worst_run_max_sq: float
+    run_tail_ms_p50: float
+    run_tail_ms_p95: float
+
+
+class MonitorStats(TypedDict):
+    """Would the online monitor have noticed: fractions of runs with each alarm, final estimates."""
+
+    runs_with_dos_alarm: float
+    runs_with_deception_alarm: float
+    runs_with_bound_alarm: float
+    median_first_dos_alarm_k: float | None
+    final_dos_rate_mean: float
+    final_deception_rate_mean: float
+
+
+class ModelResult(TailMetrics):
+    """One side of a stress study (the model, or its Bernoulli twin)."""
+
+    attack: dict[str, Any]  # attack_stats: common rates plus the model's own statistics (keys vary by model)
+    exact: dict[str, Any]  # moments.beside_mc's comparison, with tail figures when covered
+    monitor: NotRequired[MonitorStats]
+
+
+class StressResult(TypedDict):
+    """`stress()`'s result: JSON-ready but for `_curves` (numpy arrays for the figure)."""
+
+    scenario: str
+    law: str
+    seed: int
+    runs: int
+    steps: int
+    model: str
+    params: dict[str, Any]
+    attack: dict[str, Any]  # the model's scenario attack section
+    baseline_attack: dict[str, Any]  # its Bernoulli twin's
+    design_rates: dict[str, float]
+    psi: float | None
+    threshold: float
+    psi_source: str
+    quantity: str
+    model_result: ModelResult
+    baseline_result: ModelResult
+    notes: list[str]
+    _curves: dict[str, Any]
+    seconds: NotRequired[float]  # added by callers that time the study
 # Under the mixed law Theorem 3 claims asymptotic stability (psi = 0): a run "exceeds" when its tail
 # mean ||x||^2 is above this fraction of ||x0||^2.
-CONVERGED_FRACTION = 1e-6
 
 
 def parse_params(items: list[str]) -> dict[str, Any]:
@@ -61,17 +129,17 @@ def lyapunov_P(sc: Scenario) -> tuple[np.ndarray, str]:
 
 def with_model(sc: Scenario, model: str, params: dict[str, Any]) -> tuple[Scenario, list[str]]:
     """The scenario under `model` with `params` (attack-level keys go to attack, the rest to the model)."""
-    if model not in MODELS:
-        raise ScenarioError("--attack", f"must be one of {', '.join(MODELS)}; got {model!r}")
+    if model not in models():
+        raise ScenarioError("--attack", f"must be one of {', '.join(models())}; got {model!r}")
     data = sc.to_dict()
     att = data["attack"]
     notes: list[str] = []
     model_params = {k: v for k, v in params.items() if k not in ATTACK_KEYS}
     att.update({k: v for k, v in params.items() if k in ATTACK_KEYS})
-    if model in ("gilbert_elliott", "budgeted"):
+    if model != attack_models.DEFAULT and model in attack_models.DOS_MODELS:
         att["dos"] = {"model": model, **model_params}
-    elif model == "replay":
-        att["deception"] = {"model": "replay", **model_params}
+    elif model != attack_models.DEFAULT and model in attack_models.DECEPTION_MODELS:
+        att["deception"] = {"model": model, **model_params}
         att.setdefault("dependent", False)
     elif model_params:
         bad = sorted(model_params)[0]
@@ -100,32 +168,6 @@ def baseline(sc: Scenario, model_sc: Scenario, alpha: float, beta: float) -> Sce
     return scn.from_dict(data)
 
 
-@dataclass(frozen=True)
-class Bound:
-    psi: float | None
-    threshold: float
-    source: str
-
-
-def designed_bound(sc: Scenario, psi: float | None = None) -> Bound:
-    """psi to test against: given, else stated, else Theorem 1 (time law) / 0 (mixed law, Theorem 3)."""
-    x0 = float(sqnorm(sc.x0))
-    if psi is not None:
-        return Bound(psi, psi, "--psi")
-    if sc.switching.law != "time":
-        return Bound(0.0, CONVERGED_FRACTION * x0, "Theorem 3 (asymptotic stability): threshold "
-                     f"{CONVERGED_FRACTION:g} ||x0||^2")
-    if "psi" in sc.stated:
-        return Bound(sc.stated["psi"], sc.stated["psi"], "stated.psi of the scenario")
-    from rsw_core import lmi
-
-    r = lmi.theorem1(sc, diagnose=False)
-    value = r.figures.get("psi") if r.feasible else None
-    if value is None:
-        return Bound(None, math.inf, f"Theorem 1 gives no psi for these gains ({r.status or 'infeasible'})")
-    return Bound(float(value), float(value), "Theorem 1 analysis of the scenario's gains at its design rates")
-
-
 def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
     """What the attack did: mean rates, DoS burst lengths, the worst DoS count in any design window."""
     beta, alpha = t.beta, t.alpha
@@ -139,11 +181,8 @@ def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
         "max_burst": int(lengths.max()) if lengths.size else 0,
         "max_x_a_norm": float(np.sqrt(sqnorm(t.x_a)[alpha].max())) if alpha.any() else 0.0,
     }
-    dos = sc.attack.dos
-    if dos.model == "budgeted" and dos.window is not None:
-        w = dos.window
-        c = np.concatenate([np.zeros((beta.shape[0], 1)), np.cumsum(beta, axis=1)], axis=1)
-        out["max_dos_steps_per_window"] = int((c[:, w:] - c[:, :-w]).max() if beta.shape[1] >= w else c[:, -1].max())
+    out.update(attack_models.model_of("dos", sc.attack.dos).stats(sc.attack.dos, beta))
+    out.update(attack_models.model_of("deception", sc.attack.deception).stats(sc.attack.deception, alpha))
     return out
 
 
@@ -167,7 +206,7 @@ def bounded_sq(sc: Scenario, t: Trajectories) -> np.ndarray:
     return out
 
 
-def metrics(sq: np.ndarray, bound: Bound, plant_sq: np.ndarray) -> dict[str, Any]:
+def metrics(sq: np.ndarray, bound: Bound, plant_sq: np.ndarray) -> TailMetrics:
     """Tail figures of sq (what psi bounds) against the threshold; plant_sq = ||x(k)||^2 for reference."""
     n = sq.shape[1]
     tail = max(1, round(TAIL_FRACTION * n))
@@ -178,7 +217,7 @@ def metrics(sq: np.ndarray, bound: Bound, plant_sq: np.ndarray) -> dict[str, Any
     p = float(exceed.mean())
     half = 1.96 * math.sqrt(p * (1 - p) / len(run_tail)) if len(run_tail) else 0.0
     return {
-        "tail_steps": tail,
+        "tail_steps": int(tail),
         "tail_ms": float(ms[n - tail:].mean()),
         "plant_tail_ms": float(plant_sq[:, n - tail:].mean()),
         "max_ms_in_tail": float(ms[n - tail:].max()),
@@ -195,7 +234,7 @@ def metrics(sq: np.ndarray, bound: Bound, plant_sq: np.ndarray) -> dict[str, Any
     }
 
 
-def monitor_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
+def monitor_stats(sc: Scenario, t: Trajectories) -> MonitorStats:
     """Would the online monitor have noticed? Fraction of runs with each alarm, and its final estimates."""
     mon = monitor_run(sc, t)
     alarm = mon["alarm"]
@@ -211,7 +250,7 @@ def monitor_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
 
 
 def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, steps: int | None = None,
-           psi: float | None = None, with_monitor: bool = True) -> dict[str, Any]:
+           psi: float | None = None, with_monitor: bool = True) -> StressResult:
     """The model beside its Bernoulli twin: JSON-ready results plus the curves (under '_curves')."""
     if steps is not None:
         sc = sc.with_overrides(steps=steps)
@@ -220,37 +259,55 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
     msc, notes = with_model(sc, model, params)
     t = simulate(msc, runs=runs)
     st = attack_stats(msc, t)
-    a_nom, b_nom = msc.attack.alpha_bar, msc.attack.beta_bar
-    if msc.attack.dos.model == "budgeted":
-        b_nom = st["dos_rate"]
-        notes.append(f"Bernoulli twin at the budgeted attack's measured DoS rate {b_nom:.4f}")
-    if msc.attack.deception.model == "replay":
-        a_nom = st["deception_rate"]
-        notes.append(f"Bernoulli twin at the replay's measured deception rate {a_nom:.4f} (bounded false data)")
+    dos, dec = msc.attack.dos, msc.attack.deception
+    b_nom, b_note = attack_models.model_of("dos", dos).twin_rate(dos, msc.attack.beta_bar, st["dos_rate"])
+    a_nom, a_note = attack_models.model_of("deception", dec).twin_rate(dec, msc.attack.alpha_bar,
+                                                                       st["deception_rate"])
+    notes.extend(n for n in (b_note, a_note) if n is not None)
     bsc = baseline(sc, msc, a_nom, b_nom)
     tb = simulate(bsc, runs=runs)
-    bound = designed_bound(sc, psi)
+    bound = applicable_bound(sc, psi)
     sq_m, sq_b = bounded_sq(msc, t), bounded_sq(bsc, tb)
-    res: dict[str, Any] = {
-        "scenario": sc.name, "law": sc.switching.law, "seed": sc.seed, "runs": runs, "steps": sc.steps,
-        "model": model, "params": params, "attack": msc.to_dict()["attack"],
-        "baseline_attack": bsc.to_dict()["attack"],
-        "design_rates": dict(zip(("alpha_bar", "beta_bar"), sc.design_rates, strict=True)),
-        "psi": bound.psi, "threshold": bound.threshold, "psi_source": bound.source,
-        "quantity": "E||xtilde(k)||^2, xtilde = [x(k); xbar(k-1)]" if sc.switching.law == "time" else "E||x(k)||^2",
-        "model_result": {**metrics(sq_m, bound, sqnorm(t.x)), "attack": st},
-        "baseline_result": {**metrics(sq_b, bound, sqnorm(tb.x)), "attack": attack_stats(bsc, tb)},
-        "notes": notes,
-    }
-    if with_monitor:
-        res["model_result"]["monitor"] = monitor_stats(msc, t)
-        res["baseline_result"]["monitor"] = monitor_stats(bsc, tb)
-    res["_curves"] = {"k": np.arange(sc.steps + 1), "model_ms": sq_m.mean(axis=0), "baseline_ms": sq_b.mean(axis=0),
-                      "worst": sq_m[res["model_result"]["worst_run"]], "sample_time": sc.sample_time}
-    return res
+    def side(scx: Scenario, tr: Trajectories, sq: np.ndarray, stats: dict[str, Any]) -> ModelResult:
+        out = ModelResult(**metrics(sq, bound, sqnorm(tr.x)), attack=stats,  # type: ignore[typeddict-item]
+                          exact=exact_figures(scx, sq, bound))  # (mypy: `monitor` is set below, or absent)
+        if with_monitor:
+            out["monitor"] = monitor_stats(scx, tr)
+        return out
+
+    model_res, base_res = side(msc, t, sq_m, st), side(bsc, tb, sq_b, attack_stats(bsc, tb))
+    curves: dict[str, Any] = {"k": np.arange(sc.steps + 1), "model_ms": sq_m.mean(axis=0),
+                              "baseline_ms": sq_b.mean(axis=0), "worst": sq_m[model_res["worst_run"]],
+                              "sample_time": sc.sample_time}
+    for r, name in ((model_res, "model_exact"), (base_res, "baseline_exact")):
+        if r["exact"]["covered"]:
+            curves[name] = np.array([np.nan if v is None else v for v in r["exact"]["ms_xtilde"]], dtype=float)
+    return StressResult(
+        scenario=sc.name, law=sc.switching.law, seed=sc.seed, runs=runs, steps=sc.steps,
+        model=model, params=params, attack=msc.to_dict()["attack"], baseline_attack=bsc.to_dict()["attack"],
+        design_rates=dict(zip(("alpha_bar", "beta_bar"), sc.design_rates, strict=True)),
+        psi=bound.psi, threshold=bound.threshold, psi_source=bound.source,
+        quantity="E||xtilde(k)||^2, xtilde = [x(k); xbar(k-1)]" if sc.switching.law == "time" else "E||x(k)||^2",
+        model_result=model_res, baseline_result=base_res, notes=notes, _curves=curves)
 
 
-def verdict(res: dict[str, Any]) -> str:
+def exact_figures(sc: Scenario, sq: np.ndarray, bound: Bound) -> dict[str, Any]:
+    """The exact E||xtilde(k)||^2 (rsw_core.moments) beside the Monte Carlo mean of sq, with its tail figures."""
+    from rsw_core import moments
+
+    if sc.switching.law != "time":
+        return {"covered": False, "what": f"switching law {sc.switching.law!r} picks modes from the state"}
+    se = sq.std(axis=0, ddof=1) / math.sqrt(sq.shape[0]) if sq.shape[0] > 1 else np.full(sq.shape[1], np.nan)
+    ex = moments.beside_mc(sc, sq.mean(axis=0), se, quantity="ms_xtilde")
+    if ex["covered"]:
+        n = sq.shape[1]
+        tail = np.array(ex["ms_xtilde"][n - max(1, round(TAIL_FRACTION * n)):], dtype=float)
+        ex.update(tail_ms=float(tail.mean()), max_ms_in_tail=float(tail.max()),
+                  bound_holds_in_mean=bool(tail.max() <= bound.threshold))
+    return ex
+
+
+def verdict(res: StressResult) -> str:
     """One line: does the bound hold in the mean, and in what fraction of runs does the tail exceed it."""
     if res["psi"] is None:
         return "no designed psi to test against"

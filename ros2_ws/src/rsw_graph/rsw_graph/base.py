@@ -7,20 +7,26 @@ only when every other node has announced and its own endpoints have matched.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from rsw_core import scenario as scn
-from rsw_graph import topics
+from rsw_graph import origin, params, topics
+from rsw_graph.params import RunParams
 
 GATE_PERIOD_S = 0.005
-MODES = ("lockstep", "realtime")
-ON_MISS = ("hold", "zero")
+LOG_EVERY_S = 1.0  # a repeated warning (rejections, failed publishes) is logged at most this often per topic
 
 
 def stamp(msg_header: object, k: int, dt_ns: int) -> None:
@@ -35,38 +41,48 @@ class LoopNode(Node):
     """A node of the loop: scenario, run index and recording flag come from parameters."""
 
     def __init__(self, name: str) -> None:
-        super().__init__(name)
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("run_index", 0)
-        self.declare_parameter("record", True)
-        self.declare_parameter("run_id", "")
-        # lockstep (default): the plant waits for u(k). realtime: the plant steps on a wall-clock
-        # timer of period_ms; a u(k) not in by the tick is a deadline miss, handled per on_miss.
-        self.declare_parameter("mode", "lockstep")
-        self.declare_parameter("period_ms", 10.0)
-        self.declare_parameter("on_miss", "hold")
-        path = self.get_parameter("scenario_file").value
-        if not path:
-            raise SystemExit(f"{name}: parameter 'scenario_file' is required")
-        self.scenario: scn.Scenario = scn.load(str(path))
-        self.run_index: int = int(self.get_parameter("run_index").value)
-        self.record: bool = bool(self.get_parameter("record").value)
-        self.run_id: str = str(self.get_parameter("run_id").value)
-        self.mode: str = str(self.get_parameter("mode").value)
-        self.period_ms: float = float(self.get_parameter("period_ms").value)
-        self.on_miss: str = str(self.get_parameter("on_miss").value)
-        if self.mode not in MODES or self.on_miss not in ON_MISS or not self.period_ms > 0:
-            raise SystemExit(f"{name}: bad timing parameters mode={self.mode!r} (allowed {MODES}), "
-                             f"period_ms={self.period_ms} (> 0), on_miss={self.on_miss!r} (allowed {ON_MISS})")
+        # The default namespace keeps the recorded-run contract's names; `-r __ns:=NS` moves the loop.
+        super().__init__(name, namespace=topics.NAMESPACE)
+        # The run's parameters, typed and read-only (rsw_graph.params: the launcher writes the same fields).
+        self.params: RunParams = params.declare(self)
+        why = self.params.check()
+        if why:
+            raise SystemExit(f"{name}: {why}")
+        try:
+            self.scenario: scn.Scenario = scn.load(self.params.scenario_file)
+        except (OSError, scn.ScenarioError) as exc:
+            raise SystemExit(f"{name}: parameter 'scenario_file': {exc}") from None
+        self.run_index: int = self.params.run_index
+        self.record: bool = self.params.record
+        self.run_id: str = self.params.run_id
+        self.mode: str = self.params.mode
+        self.period_ms: float = self.params.period_ms
+        self.on_miss: str = self.params.on_miss
         self.dt_ns = round(self.scenario.sample_time * 1e9)
         self._expect: list[tuple[Callable[[], int], int, str]] = []
-        self._ready_pub = self.create_publisher(String, topics.READY, topics.READY_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
+        self._ready_pub = self.create_publisher(String, topics.relative(topics.READY), topics.READY_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), topics.PUB_QOS)
         self.rejected: dict[str, int] = {}
+        self.publish_failures: dict[str, int] = {}
+        # Messages that are not the run's own (no valid origin tag: rsw_graph.origin), per topic.
+        self.foreign: dict[str, int] = {}
+        self._key = origin.key_from_env()
+        self._rel: dict[str, str] = {}
+        self._kinds: dict[type, list[str]] = {}
+        self._last_log: dict[str, float] = {}
         self._announced = False
+        # rclpy declares use_sim_time writable; a peer that set it froze a real-time plant, then
+        # drove it from a rogue /clock (issue 21). The run's time source is fixed at start.
+        self.add_on_set_parameters_callback(self._fixed_time_source)
         self._gate_timer = self.create_timer(GATE_PERIOD_S, self._gate)
         if self.get_name() != "rsw_recorder":
             self.expect_subscribers(self._diag_pub, 0, by_recorder=True)
+
+    def _fixed_time_source(self, changes: list[Any]) -> SetParametersResult:
+        if any(p.name == "use_sim_time" for p in changes):
+            return SetParametersResult(successful=False,
+                                       reason="use_sim_time is fixed for the run (rsw_graph.base.LoopNode)")
+        return SetParametersResult(successful=True)
 
     def expect_subscribers(self, pub: Publisher, n_plain: int, by_recorder: bool) -> None:
         n = n_plain + (1 if by_recorder and self.record else 0)
@@ -74,6 +90,94 @@ class LoopNode(Node):
 
     def expect_publishers(self, sub: Subscription, n: int) -> None:
         self._expect.append((sub.get_publisher_count, n, sub.topic_name))
+
+    def send(self, pub: Publisher, msg: object) -> None:
+        """Publish; a failure is counted and reported, never raised into the loop.
+
+        With PUB_QOS a publish does not wait for any reader, so this should not happen; if DDS
+        refuses a sample anyway, the loop goes on (its own peers notice a missing step) and the
+        file says why on /rsw/diagnostics.
+        """
+        try:
+            plain = self._plain(msg) if self._key is not None else None
+            if plain is not None:
+                pub.publish(origin.sign(self._key, self._relative(pub.topic_name), plain))  # type: ignore[arg-type]
+            else:
+                pub.publish(msg)
+        except (RuntimeError, InvalidHandle) as exc:  # rclpy's RCLError is a RuntimeError
+            if not self.context.ok():
+                raise  # shutting down: the signal's doing (rsw_graph.spin)
+            topic = pub.topic_name
+            n = self.publish_failures[topic] = self.publish_failures.get(topic, 0) + 1
+            if self._due(f"publish {topic}"):
+                self.get_logger().error(f"publish on {topic} failed ({n} so far): {exc}")
+                if pub is not self._diag_pub:
+                    self._diagnose(DiagnosticStatus.ERROR, f"publish failed: {exc}", topic, -1,
+                                   [KeyValue(key="publish_failures", value=str(n))])
+
+    def _plain(self, msg: object) -> bytes | None:
+        """The untagged CDR of an own message of a flat type (rsw_msgs), padding zeroed; else None (sent as is)."""
+        if getattr(getattr(msg, "header", None), "frame_id", None) != topics.FRAME_ID:
+            return None
+        cls = type(msg)
+        kinds = self._kinds.get(cls)
+        if kinds is None:
+            kinds = self._kinds[cls] = [v for f, v in cls.get_fields_and_field_types().items()  # type: ignore[attr-defined]
+                                        if f != "header"]
+        return origin.zero_padding(serialize_message(msg), kinds)
+
+    def _relative(self, full: str) -> str:
+        """'/ns/plant/state' -> 'plant/state' (what the origin tag binds: the same in every namespace)."""
+        rel = self._rel.get(full)
+        if rel is None:
+            ns = self.get_namespace().rstrip("/") + "/"
+            rel = self._rel[full] = full[len(ns):] if full.startswith(ns) else full
+        return rel
+
+    def subscribe(self, cls: type, name: str, callback: Callable[[Any], None], qos: QoSProfile) -> Subscription:
+        """A loop subscription that hands `callback` only the run's own messages (origin tag checked).
+
+        Anything else is counted per topic and reported (rate-limited) on /rsw/diagnostics: a
+        forged message, well-formed or not, never reaches the loop's checks or its state.
+        """
+        key = self._key
+        if key is None:  # no run key (a node started by hand): origin unknown, content checks only
+            return self.create_subscription(cls, name, callback, qos)
+        holder: list[Subscription] = []
+
+        def on_raw(data: bytes) -> None:
+            topic = holder[0].topic_name
+            plain = origin.verify(key, self._relative(topic), data)
+            if plain is None:
+                self.on_foreign(topic, len(data))
+                return
+            callback(deserialize_message(plain, cls))
+
+        holder.append(self.create_subscription(cls, name, on_raw, qos, raw=True))
+        return holder[0]
+
+    def on_foreign(self, topic: str, size: int) -> None:
+        """A message not from the run's own nodes: counted; a diagnostic at most once per second per topic."""
+        n = self.foreign[topic] = self.foreign.get(topic, 0) + 1
+        if self._due(f"foreign {topic}"):
+            self.get_logger().warning(f"ignored {n} foreign message(s) on {topic} so far (no valid origin tag)")
+            self._diagnose(DiagnosticStatus.WARN, "foreign messages ignored (no valid origin tag)", topic, -1,
+                           [KeyValue(key="foreign_on_topic", value=str(n)), KeyValue(key="bytes", value=str(size))])
+
+    def _due(self, key: str) -> bool:
+        """Rate limit of repeated warnings: True at most once per LOG_EVERY_S per key."""
+        now = time.monotonic()
+        if now - self._last_log.get(key, -LOG_EVERY_S) < LOG_EVERY_S:
+            return False
+        self._last_log[key] = now
+        return True
+
+    def _diagnose(self, level: bytes, message: str, topic: str, k: int, extra: list[KeyValue]) -> None:
+        status = DiagnosticStatus(level=level, name=self.get_name(), hardware_id="rsw", message=message)
+        status.values = [KeyValue(key="topic", value=topic), KeyValue(key="k", value=str(k)), *extra]
+        arr = DiagnosticArray(status=[status])
+        stamp(arr.header, min(max(k, 0), 2**40), self.dt_ns)
+        self.send(self._diag_pub, arr)
 
     def reject(self, topic: str, k: int, reason: str) -> None:
         """Drop a bad message: count it, log it, and report it on the recorded diagnostics topic."""
@@ -85,7 +189,7 @@ class LoopNode(Node):
                          KeyValue(key="rejected_on_topic", value=str(self.rejected[topic]))]
         arr = DiagnosticArray(status=[status])
         stamp(arr.header, min(k, 2**40), self.dt_ns)
-        self._diag_pub.publish(arr)
+        self.send(self._diag_pub, arr)
 
     def endpoints_matched(self) -> bool:
         return all(count() >= n for count, n, _ in self._expect)

@@ -5,12 +5,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
-from std_msgs.msg import String
+from rclpy.publisher import Publisher
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String, UInt64
 
-from rsw_core import plant, supervisor, switching
-from rsw_graph import topics
+from rsw_core import noise, plant, supervisor, switching
+from rsw_graph import spin, topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState, PlantStep
 
@@ -42,21 +46,45 @@ class PlantNode(LoopNode):
         self.sup_state = supervisor.initial(self.sup, sc.switching.initial_mode, ()) if self.sup else None
         self.strategy = 1 if self.sup_state is None else int(self.sup_state.strategy)
         self.finished = False
-        self._pub = self.create_publisher(PlantState, topics.STATE, topics.DATA_QOS)
-        self._sub = self.create_subscription(ControlInput, topics.CONTROL, self._on_control, topics.DATA_QOS)
-        self.expect_subscribers(self._pub, 1, by_recorder=True)
+        self.noise = noise.Noise(sc.noise, sc.seed, self.run_index, None, sc.steps, sc.n_x)
+        self._pub = self.create_publisher(PlantState, topics.relative(topics.STATE), topics.PUB_QOS)
+        # With measurement noise the sensor's y(k) = x(k) + v(k) goes out on its own topic, to the attacker
+        # (the channel); /rsw/plant/state keeps the true state.
+        self._sensor: Publisher | None = None
+        if sc.noise.measurement is not None:
+            self._sensor = self.create_publisher(PlantState, topics.relative(topics.SENSOR), topics.PUB_QOS)
+            self.expect_subscribers(self._sensor, 1, by_recorder=True)
+        self._sub = self.subscribe(ControlInput, topics.relative(topics.CONTROL), self._on_control,
+                                             topics.DATA_QOS)
+        self.expect_subscribers(self._pub, 1 if self._sensor is None else 0, by_recorder=True)
         self.expect_publishers(self._sub, 1)
         self._peers = {"rsw_attacker", "rsw_controller"} | ({"rsw_recorder"} if self.record else set())
         self._seen: set[str] = set()
-        self.create_subscription(String, topics.READY, lambda m: self._seen.add(m.data), topics.READY_QOS)
+        self.create_subscription(String, topics.relative(topics.READY), self._on_ready, topics.READY_QOS)
         self._started = False
+        # Lockstep flow control: what the recorder holds (topics.PROGRESS); the plant does not
+        # publish x(k) more than RECORDER_WINDOW steps ahead of it, so no writer's bounded
+        # history (topics.PUB_QOS) ever overwrites a sample the recorder has not taken.
+        self._recorded = 0
+        self._held = False
+        if self.record and self.mode == "lockstep":
+            self.create_subscription(UInt64, topics.relative(topics.PROGRESS), self._on_progress, topics.DATA_QOS)
         self.on_finished: Callable[[], None] | None = None
         self._pending: np.ndarray | None = None  # real time: u(k) received before the tick
         self._last_u = np.zeros(sc.n_u)
         self.misses = 0
+        # Lockstep runs carry simulated time on /clock (one per step, k * sample_time), so ROS tools
+        # and the recording replay at simulated speed; real-time runs live on the wall clock.
+        self._clock_pub: Publisher | None = None
+        if self.mode == "lockstep":
+            self._clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUB_QOS)
+            self.expect_subscribers(self._clock_pub, 0, by_recorder=True)
         if self.mode == "realtime":
-            self._applied = self.create_publisher(PlantStep, topics.APPLIED, topics.DATA_QOS)
+            self._applied = self.create_publisher(PlantStep, topics.relative(topics.APPLIED), topics.PUB_QOS)
             self.expect_subscribers(self._applied, 0, by_recorder=True)
+
+    def _on_ready(self, msg: String) -> None:
+        self._seen.add(str(msg.data))
 
     def gate_open(self) -> bool:
         return self._peers <= self._seen
@@ -69,18 +97,34 @@ class PlantNode(LoopNode):
             if self.mode == "realtime":
                 self._tick_timer = self.create_timer(self.period_ms / 1000.0, self._tick)
 
+    def _on_progress(self, msg: UInt64) -> None:
+        self._recorded = max(self._recorded, int(msg.data))
+        if self._held and self.k - self._recorded <= topics.RECORDER_WINDOW:
+            self._held = False
+            self._publish()
+
     def _publish(self) -> None:
+        if self.record and self._clock_pub is not None and self.k - self._recorded > topics.RECORDER_WINDOW:
+            self._held = True  # published when the recorder catches up (_on_progress)
+            return
         if self.sup is not None and self.sup_state is not None:
             self.sup_state = supervisor.step(self.sup, self.sup_state, self.x, self.k)
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
         msg = PlantState()
         stamp(msg.header, self.k, self.dt_ns)
+        if self._clock_pub is not None:
+            self.send(self._clock_pub, Clock(clock=msg.header.stamp))
         msg.k = self.k
         msg.x = self.x.tolist()
         msg.mode = int(self.sigma[self.k])
         msg.strategy = self.strategy
-        self._pub.publish(msg)
+        if self._sensor is not None and self.k < self.scenario.steps:
+            sensed = PlantState()
+            sensed.header, sensed.k, sensed.mode, sensed.strategy = msg.header, msg.k, msg.mode, msg.strategy
+            sensed.x = self.noise.sensed(self.k, cast(np.ndarray, np.int64(msg.mode)), self.x).tolist()
+            self.send(self._sensor, sensed)
+        self.send(self._pub, msg)
 
     def _on_control(self, msg: ControlInput) -> None:
         if self.finished:
@@ -114,13 +158,13 @@ class PlantNode(LoopNode):
         rec.u = u.tolist()
         rec.deadline_miss = miss
         rec.tick_ns = tick
-        self._applied.publish(rec)
+        self.send(self._applied, rec)
         self._last_u = u
         self._advance(u)
 
     def _advance(self, u: np.ndarray) -> None:
         sc = self.scenario
-        self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u)
+        self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u, self.noise.process(self.k, self.sigma[self.k]))
         self.k += 1
         self._publish()
         if self.k >= sc.steps:
@@ -131,3 +175,14 @@ class PlantNode(LoopNode):
             self.get_logger().info(f"ran {sc.steps} steps; final ||x|| = {float(np.linalg.norm(self.x)):.6g}")
             if self.on_finished is not None:
                 self.on_finished()
+
+
+def make(done: Future) -> PlantNode:
+    """The plant; without a recorder nobody else knows when the run is over, so it finishes it."""
+    node = PlantNode()
+    if not node.record:
+        node.on_finished = lambda: done.set_result(True)
+    return node
+
+
+main = spin.console_main(make)

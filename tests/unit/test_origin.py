@@ -1,0 +1,53 @@
+"""Origin tags (rsw_graph.origin) and the content checks that stay behind them (issue 21)."""
+
+from __future__ import annotations
+
+import math
+
+from rclpy.serialization import deserialize_message, serialize_message
+
+from rsw_controller.controller_node import validate_measurement
+from rsw_graph import origin
+from rsw_msgs.msg import ControlInput, PlantState
+from rsw_plant.plant_node import validate_control
+
+KINDS = ["uint64", "sequence<double>", "uint8", "uint8"]
+
+
+def plain(msg: PlantState) -> bytes:
+    msg.header.frame_id = "rsw"
+    z = origin.zero_padding(serialize_message(msg), KINDS)
+    assert z is not None
+    return z
+
+
+def test_a_tag_verifies_only_with_its_key_topic_and_contents() -> None:
+    key, other = bytes.fromhex(origin.new_key()), bytes.fromhex(origin.new_key())
+    p = plain(PlantState(k=7, x=[1.5, -2.5], mode=2, strategy=1))
+    s = origin.sign(key, "plant/state", p)
+    back = deserialize_message(s, PlantState)  # still a valid message: the tag lives in frame_id
+    assert back.k == 7 and list(back.x) == [1.5, -2.5] and back.header.frame_id.startswith("rsw")
+    assert origin.verify(key, "plant/state", s) == p
+    assert origin.verify(other, "plant/state", s) is None
+    assert origin.verify(key, "controller/measurement", s) is None
+    assert origin.verify(key, "plant/state", p) is None  # untagged "rsw" is no mark of origin
+    changed = bytearray(s)
+    changed[-4] ^= 1  # a bit of x
+    assert origin.verify(key, "plant/state", bytes(changed)) is None
+
+
+def test_padding_is_zeroed_and_the_length_is_what_dds_sends() -> None:
+    p = plain(PlantState(k=33, x=[], mode=0, strategy=0))  # a lost-slot notice
+    assert len(p) == 36 and p[34:] == b"\0\0"
+    assert deserialize_message(p, PlantState).k == 33
+    assert origin.zero_padding(b"\0\1\0\0" + bytes(12), ["sequence<diagnostic_msgs/DiagnosticStatus>"]) is None
+
+
+def test_content_checks_name_what_is_wrong() -> None:
+    assert "out of order" in validate_control(ControlInput(k=3, u=[0.0]), 2, 1, 2)
+    assert "length" in validate_control(ControlInput(k=2, u=[0.0, 1.0], controller_mode=1), 2, 1, 2)
+    assert "not finite" in validate_control(ControlInput(k=2, u=[math.nan], controller_mode=1), 2, 1, 2)
+    assert validate_control(ControlInput(k=2, u=[0.5], controller_mode=1), 2, 1, 2) == ""
+    assert "out of order" in validate_measurement(PlantState(k=10**9, x=[0.0, 0.0], mode=1), 5, 2, 2)
+    assert "not finite" in validate_measurement(PlantState(k=5, x=[math.inf, 0.0], mode=1), 5, 2, 2)
+    assert validate_measurement(PlantState(k=5, x=[], mode=0), 5, 2, 2) == ""
