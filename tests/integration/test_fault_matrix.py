@@ -9,7 +9,6 @@ a small tmpfs the test mounts.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -21,6 +20,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, RSW
 
+from integration.procs import alive, children, cmdline, steps_recorded
 from rsw_analysis import inspect_run
 from rsw_graph import topics
 
@@ -28,26 +28,6 @@ NODES = ("plant", "attacker", "controller", "recorder")
 STALL_S = 2
 FAULT_AT = 300  # "exit with an error": the node raises once it has handled this many steps
 INJECT = Path(__file__).with_name("faultinject")
-
-
-def children(pid: int) -> list[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
-    return [int(p) for p in out]
-
-
-def cmdline(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-    except OSError:
-        return ""
-
-
-def alive(pid: int) -> bool:
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    return "zombie" not in status.lower()
 
 
 @dataclass
@@ -69,19 +49,6 @@ def start(victim: str, out: Path, env: dict[str, str] | None = None, stall_s: fl
     proc = subprocess.Popen([str(RSW), "run", "example3", "--steps", "200000", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
     return Run(victim, out, proc, [])
-
-
-def steps_recorded(kids: list[int]) -> int:
-    """The recorder's progress from its heartbeat file (next to the run's params file)."""
-    for p in kids:
-        cmd = cmdline(p).split()
-        if "recorder" in cmd and "--params-file" in cmd:
-            beat = Path(cmd[cmd.index("--params-file") + 1]).with_name("recorder.beat")
-            try:
-                return int(json.loads(beat.read_text())["nodes"]["recorder"]["progress"])
-            except (OSError, ValueError, KeyError):
-                return 0
-    return 0
 
 
 def wait_running(runs: list[Run], steps: int = 300, chunk_for: tuple[str, ...] = ()) -> None:

@@ -18,34 +18,14 @@ from conftest import ROOT, RSW, rsw
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from integration.procs import alive, children, cmdline, steps_recorded
 from integration.readers import read_mcap_ros2
-from integration.test_fault_matrix import steps_recorded
 from integration.test_graph import arrays
 from rsw_analysis import inspect_run
 from rsw_bringup import launcher, shm
 from rsw_core import scenario
 from rsw_core.simulate import simulate
 from rsw_graph import topics
-
-
-def children(pid: int) -> list[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
-    return [int(p) for p in out]
-
-
-def cmdline(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-    except OSError:
-        return ""
-
-
-def alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
 def shm_of(pids: list[int]) -> set[str]:

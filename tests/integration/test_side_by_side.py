@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from conftest import ROOT, RSW, rsw
 
+from integration.procs import alive, children, cmdline, steps_recorded
 from integration.readers import read_mcap_ros2
-from integration.test_fault_matrix import steps_recorded
-from integration.test_faults import alive, children, cmdline, shm_of, start_long_run
+from integration.test_faults import shm_of, start_long_run
 from integration.test_graph import arrays
 from rsw_bringup import shm
 from rsw_core import scenario

@@ -21,7 +21,25 @@ BEFORE_NOISE = {
     "example2": "f93029f278d8373a1534dfb7f25ee5c2729fe00efdf837123ec28bc51a2df0eb",
     "example3-mixed-feasible": "bbe070c47bcaf97a796a62a04e3ad66be04e3b0f35d3b6c6b9aa68b2831e0964",
 }
-MOMENTS_BEFORE_NOISE = "46527856113afe3d0b6256dcffe00e00838697c0e50902d57145d8616dcebae8"
+# E||x(k)||^2 of example3, k = 0..50, taken on the same code (its sha256 was 46527856...ebae8 with
+# OpenBLAS's Haswell and Zen kernels). Its products go through BLAS, whose kernels differ between CPUs
+# in the last bits (measured with OPENBLAS_CORETYPE: SkylakeX is 3.7e-16 relative away, Sandybridge
+# 2.9e-15), so the check is 1e-13 relative, not a digest; the simulator's digests above hold on all.
+MOMENTS_BEFORE_NOISE = np.array([
+    2.0, 0.5572133533837772, 0.41614436867391513, 0.4606124076014344, 0.44809550539809156,
+    0.37772929793555393, 0.2872444508908842, 0.2029754207332147, 0.13585735091318796, 0.08722587451015734,
+    0.05418261828943247, 0.039646286210693105, 0.028252158350873524, 0.019738255751643223,
+    0.013528573800049045, 0.009093881666290134, 0.005993516697621879, 0.0038739013943875217,
+    0.002459042077098932, 0.001538871850890955, 0.0009573694462748748, 0.00027614262637624303,
+    0.0001228837959659284, 9.828489831689012e-05, 9.040043323781254e-05, 7.762741639424112e-05,
+    6.127758290634101e-05, 4.537856275243608e-05, 3.2234303527736436e-05, 2.2428835590315045e-05,
+    1.5611994383849574e-05, 1.7970191208035844e-05, 2.204771081738036e-05, 2.610189968862106e-05,
+    2.9676254686848263e-05, 3.268642930954086e-05, 3.515018346916671e-05, 3.7119708648154766e-05,
+    3.866048087712612e-05, 3.9841273235230896e-05, 4.0728230220977726e-05, 3.530949586208588e-05,
+    2.7735517887916147e-05, 2.0696836515899643e-05, 1.514191320473155e-05, 1.1143032164201405e-05,
+    8.436636771549914e-06, 6.686243394183991e-06, 5.593314929734993e-06, 4.929972014473071e-06,
+    4.536707462650049e-06
+])
 
 
 def _digest(t: Trajectories) -> str:
@@ -38,9 +56,9 @@ def test_noise_free_scenarios_unchanged_bit_for_bit(name: str) -> None:
     assert _digest(t) == BEFORE_NOISE[name]
 
 
-def test_noise_free_moments_unchanged_bit_for_bit() -> None:
+def test_noise_free_moments_unchanged_to_the_last_bits() -> None:
     cv = moments.curves(scn.load("example3"), steps=50)
-    assert hashlib.sha256(cv.ms_x.tobytes()).hexdigest() == MOMENTS_BEFORE_NOISE
+    np.testing.assert_allclose(cv.ms_x, MOMENTS_BEFORE_NOISE, rtol=1e-13, atol=0)
 
 
 def test_noise_has_its_own_stream_and_round_trips() -> None:

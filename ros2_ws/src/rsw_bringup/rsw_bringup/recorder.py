@@ -25,9 +25,7 @@ from __future__ import annotations
 import contextlib
 import os
 import resource
-import signal
 import time
-from _signal import pthread_sigmask as _sigmask  # type: ignore[import-not-found]  # see on_message
 from collections import Counter, deque
 from collections.abc import Callable
 from pathlib import Path
@@ -63,7 +61,6 @@ FLUSH_PERIOD_S = 0.5
 # Both subscriptions live in one participant, but the reliable KEEP_ALL one can lag behind under
 # load (measured: copies over 1 s apart with load average ~5, which wrote 89 loop messages twice).
 DEDUP_S = 10.0
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 # Channel metadata of the messages that are not the run's own (no valid origin tag, or a replay
 # of a step already recorded): the same topic, a channel of its own; analysis skips it.
 ORIGIN_KEY = "rsw_origin"
@@ -304,15 +301,9 @@ class RecorderNode(LoopNode):
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
-            # A SIGINT lands as KeyboardInterrupt between any two bytecodes; defer it so a message
-            # is never written without being counted (rsw_result must match the file). _signal's
-            # pthread_sigmask is signal's without the set of enums built from the old mask on every
-            # call (a sixth of this callback's Python time in the profile).
-            _sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-            try:
-                self._record(t, data, primary)
-            finally:
-                _sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+            # A stop signal cannot interrupt this (spin.quiet_stop_signals): a message written is
+            # a message counted, so rsw_result matches the file.
+            self._record(t, data, primary)
             if self._done_pending:
                 self.close()
 
@@ -333,6 +324,10 @@ class RecorderNode(LoopNode):
         if t.catch_all is not None:
             t.primary_seen.append((time.monotonic(), data))
             t.primary_bag[data] += 1
+        self._accept(t, data, log_time, stamp_ns, own)
+
+    def _accept(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int, own: bool) -> None:
+        """Write one message and count its step: the one place both happen, so they always agree."""
         seen = self._seen_k.get(t.key)
         k = -1
         if seen is not None:
@@ -350,7 +345,7 @@ class RecorderNode(LoopNode):
             return
         if k < self.expected[t.key]:
             seen.add(k)
-            if self._progress_pub is not None:
+            if self._progress_pub is not None and not self.closed:  # closing: nobody waits for it
                 held = min(len(v) for v in self._seen_k.values())
                 if held >= self._progress_sent + topics.PROGRESS_EVERY:
                     self._progress_sent = held
@@ -381,7 +376,7 @@ class RecorderNode(LoopNode):
                     stamp_ns = cdr_stamp_ns(data)
                 except (IndexError, ValueError):
                     stamp_ns = 0
-                (self._write if own else self._write_foreign)(t, data, log_time, stamp_ns)
+                self._accept(t, data, log_time, stamp_ns, own)
         horizon = older_than - DEDUP_S
         while t.primary_seen and t.primary_seen[0][0] <= horizon:
             _, data = t.primary_seen.popleft()
@@ -410,18 +405,14 @@ class RecorderNode(LoopNode):
     def _tick(self) -> None:
         if self.closed:
             return
-        signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-        try:
-            now = time.monotonic()
-            for t in self._topics.values():
-                if t.channel is None:  # remembered for close(), which may run after the context is gone
-                    t.profiles, t.type_hash = self._offers(t)
-                self._adapt(t)
-                if t.catch_all is not None:
-                    self._settle(t, now - DEDUP_S)
-            self._file.flush()
-        finally:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+        now = time.monotonic()
+        for t in self._topics.values():
+            if t.channel is None:  # remembered for close(), which may run after the context is gone
+                t.profiles, t.type_hash = self._offers(t)
+            self._adapt(t)
+            if t.catch_all is not None:
+                self._settle(t, now - DEDUP_S)
+        self._file.flush()
 
     def complete(self) -> bool:
         return all(len(self._seen_k[t]) == n for t, n in self.expected.items())

@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
-from rsw_cli.errors import EXIT_OK, UsageError
+from rsw_cli.emit import emit, png_path
+from rsw_cli.errors import UsageError
 from rsw_core import detect, detection
 from rsw_core import scenario as scn
 from rsw_tools.figures import fmt_value as _fmt
+
+
+def _plot_roc(res: dict[str, Any], png: Path) -> None:
+    from rsw_tools.plots import plot_roc  # matplotlib only when a figure is asked for
+
+    plot_roc(res, png)
 
 
 def report(res: dict[str, Any]) -> str:
@@ -51,9 +57,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
         raise UsageError("--window", f"must be >= 1, got {args.window}")
     if args.bias is not None and not args.bias > 0:
         raise UsageError("--bias", f"must be > 0, got {args.bias}")
-    png = Path(args.plot) if args.plot else None
-    if png is not None and png.suffix != ".png":
-        raise UsageError("--plot", f"must name a .png file, got '{png}'")
+    png = png_path(args.plot)
     if sc.noise.process is None and sc.noise.measurement is None:
         raise UsageError("SCENARIO", f"scenario '{sc.name}' has no noise block: a residual detector on the paper's "
                                      f"noise-free loop is the exact test of the online monitor; use a scenario with "
@@ -61,18 +65,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
     attacks = tuple(dict.fromkeys(args.attack)) if args.attack else detection.DEFAULT_ATTACKS
     res = detection.study(sc, args.detector, fa_rate=args.fa_rate, arl0=args.arl0, attacks=attacks,
                           runs=args.runs, steps=args.steps, window=args.window, bias=args.bias, onset=args.onset)
-    if png is not None:
-        from rsw_tools.plots import plot_roc
-
-        png.parent.mkdir(parents=True, exist_ok=True)
-        plot_roc(res, png)
-    if args.json:
-        print(json.dumps(res))
-    else:
-        print(report(res))
-        if png is not None:
-            print(f"plot: {png}")
-    return EXIT_OK
+    return emit(res, as_json=args.json, report=report, png=png, plot=_plot_roc)
 
 
 def add_parser(sub: Any) -> None:

@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from rsw_cli.emit import emit, png_path
 from rsw_core import moments
 from rsw_core import scenario as scn
 
 
 def _g(v: Any) -> str:
     return "-" if v is None else f"{v:.6g}"
+
+
+def _plot_moments(res: dict[str, Any], png: Path) -> None:
+    from rsw_tools.plots import plot_moments  # matplotlib only when a figure is asked for
+
+    plot_moments(res, png)
 
 
 def report(res: dict[str, Any]) -> str:
@@ -46,22 +52,9 @@ def cmd_moments(args: argparse.Namespace) -> int:
     sc = scn.load(args.scenario)
     if args.steps is not None and not 1 <= args.steps <= scn.MAX_STEPS:
         raise scn.ScenarioError("--steps", f"must be in 1..{scn.MAX_STEPS}, got {args.steps}")
-    png = Path(args.plot) if args.plot else None
-    if png is not None and png.suffix != ".png":
-        raise scn.ScenarioError("--plot", f"must name a .png file, got '{png}'")
+    png = png_path(args.plot)
     res = moments.analyse(sc, args.steps, psi=args.psi, with_psi=not args.no_psi)
-    if png is not None:
-        png.parent.mkdir(parents=True, exist_ok=True)
-        from rsw_tools.plots import plot_moments
-
-        plot_moments(res, png)
-    if args.json:
-        print(json.dumps(res))
-    else:
-        print(report(res))
-        if png is not None:
-            print(f"plot: {png}")
-    return 0
+    return emit(res, as_json=args.json, report=report, png=png, plot=_plot_moments)
 
 
 def add_parser(sub: Any) -> None:

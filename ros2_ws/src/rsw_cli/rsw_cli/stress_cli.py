@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
+from rsw_cli.emit import emit, png_path
 from rsw_cli.errors import UsageError
 from rsw_core import attack_models, stress
 from rsw_core import scenario as scn
@@ -82,23 +81,12 @@ def cmd_stress(args: argparse.Namespace) -> int:
         sc = sc.with_overrides(seed=args.seed)
     if args.steps is not None and args.steps < 1:
         raise UsageError("--steps", f"must be >= 1, got {args.steps}")
-    png = Path(args.plot) if args.plot else None
-    if png is not None and png.suffix != ".png":
-        raise UsageError("--plot", f"must name a .png file, got '{png}'")
+    png = png_path(args.plot)
     params = stress.parse_params(args.param)
     _check_required(args.attack, params)
     res = stress.stress(sc, args.attack, params, runs=args.runs, steps=args.steps,
                         psi=args.psi, with_monitor=not args.no_monitor)
-    if png is not None:
-        png.parent.mkdir(parents=True, exist_ok=True)
-        plot(res, png)
-    if args.json:
-        print(json.dumps(public(res)))
-    else:
-        print(report(res))
-        if png is not None:
-            print(f"plot: {png}")
-    return 0
+    return emit(res, as_json=args.json, report=report, png=png, plot=plot, public=public)
 
 
 def add_parser(sub: Any) -> None:

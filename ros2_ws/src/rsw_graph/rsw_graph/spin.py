@@ -8,6 +8,7 @@ starts on a full ROS install), so both start, fail and stop a node the same way.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -24,6 +25,28 @@ TEARDOWN_S = 3.0
 NodeFactory = Callable[[Future], Node]
 # Called with the (still empty, filled as nodes are made) node list; returns its stop function.
 Watch = Callable[[list[Node]], Callable[[], None]]
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _no_raise(signum: int, frame: object) -> None:
+    """Python's half of a stop signal: rclpy's handler (which chains here) shuts the context down."""
+
+
+def quiet_stop_signals() -> None:
+    """Make SIGINT/SIGTERM stop the executor without raising KeyboardInterrupt inside a callback.
+
+    rclpy's C handler, installed by `rclpy.init`, shuts the context down and then calls the
+    handler that was there before it. Python's default raises KeyboardInterrupt on the main
+    thread at the next bytecode, wherever that is: in the recorder, between writing a message and
+    counting it (CI saw a file with one step more than its own result said). Blocking the signal
+    on the main thread does not help, since DDS's threads receive it and Python still raises it on
+    the main thread. A do-nothing Python handler installed before `rclpy.init` leaves only the
+    context shutdown, which the executor sees between callbacks (measured here for both signals).
+    """
+    for s in STOP_SIGNALS:
+        signal.signal(s, _no_raise)
 
 
 class QuietError(RuntimeError):
@@ -51,6 +74,7 @@ def run(factories: Sequence[NodeFactory], argv: list[str], *, label: str = "rsw"
     """
     # rclpy's own handlers turn SIGINT/SIGTERM into a context shutdown, which wakes the
     # executor even while it waits in C++; the recorder is then finalized below.
+    quiet_stop_signals()
     rclpy.init(args=argv)
     executor = EventsExecutor()
     done = Future()

@@ -1,0 +1,41 @@
+"""A run's processes as the fault tests see them from outside: children, command lines, liveness."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+
+def children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(p) for p in out]
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def alive(pid: int) -> bool:
+    """Running or stopped, not a zombie: a SIGSTOPped node counts as left behind."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "zombie" not in status.lower()
+
+
+def steps_recorded(kids: list[int]) -> int:
+    """The recorder's progress from its heartbeat file (next to the run's params file)."""
+    for p in kids:
+        cmd = cmdline(p).split()
+        if "recorder" in cmd and "--params-file" in cmd:
+            beat = Path(cmd[cmd.index("--params-file") + 1]).with_name("recorder.beat")
+            try:
+                return int(json.loads(beat.read_text())["nodes"]["recorder"]["progress"])
+            except (OSError, ValueError, KeyError):
+                return 0
+    return 0
