@@ -8,7 +8,7 @@ import pytest
 from conftest import ROOT
 
 from rsw_cli import reference
-from rsw_cli.cli import BENCH_SUITES, parser
+from rsw_cli.cli import BENCH_SUITES, MODULES, OWN, parser
 
 
 def test_cli_reference_is_current(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -30,3 +30,20 @@ def test_bench_suites_match_the_benchmarks() -> None:
     from rsw_bench import bench
 
     assert tuple(BENCH_SUITES) == tuple(bench.SUITES)
+
+
+def _commands(p: argparse.ArgumentParser) -> list[str]:
+    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+    return list(sub.choices)
+
+
+def test_each_command_loads_only_its_own_module() -> None:
+    """`rsw CMD` imports one CLI module (cli.MODULES); the table must say what each module adds."""
+    everything = _commands(parser())
+    listed = [c for _, _, names in MODULES for c in names]
+    assert sorted(everything) == sorted([*OWN, *listed]) and len(set(listed)) == len(listed)
+    for _, _, names in MODULES:
+        for command in names:
+            assert _commands(parser(command)) == [*OWN[:3], *names, *OWN[3:]], command
+    assert _commands(parser("run")) == list(OWN)
+    assert _commands(parser("no-such-command")) == everything  # argparse's error then lists every command

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import re
@@ -11,7 +12,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rsw_cli import compare, design_cli, detect_cli, docs_cli, moments_cli, stress_cli, tools_cli
 from rsw_cli.errors import (
     EXIT_FAIL,
     EXIT_OK,
@@ -273,7 +273,25 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def parser() -> argparse.ArgumentParser:
+# The commands each CLI module adds, in `rsw --help` order. A module is imported only when one of
+# its commands runs (or for --help and unknown commands): cvxpy alone takes 1.5 s to import here and
+# `rsw run` needs none of them. A unit test checks each module adds exactly the commands listed.
+MODULES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("design_cli", "add_parsers", ("design", "sweep")),
+    ("compare", "add_parser", ("compare",)),
+    ("stress_cli", "add_parser", ("stress",)),
+    ("detect_cli", "add_parser", ("detect",)),
+    ("moments_cli", "add_parser", ("moments",)),
+    ("tools_cli", "add_parsers", ("inspect", "recover", "plot", "report", "mc")),
+    ("docs_cli", "add_parsers", ("gallery", "beyond", "detection")),
+)
+OWN = ("run", "simulate", "bench", "scenarios")  # defined here
+
+
+def parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or, for a known `command`, the parser with only the module that defines it."""
+    known = command in OWN or any(command in names for _, _, names in MODULES)
+    modules = [m for m in MODULES if command in m[2]] if known else list(MODULES)
     p = argparse.ArgumentParser(prog="rsw", description="Emulate networked switched control systems under "
                                 "deception and DoS attacks as a ROS 2 node graph; record every run to MCAP.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -350,13 +368,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print the results as one JSON object")
     b.set_defaults(func=cmd_bench)
 
-    design_cli.add_parsers(sub)
-    compare.add_parser(sub)
-    stress_cli.add_parser(sub)
-    detect_cli.add_parser(sub)
-    moments_cli.add_parser(sub)
-    tools_cli.add_parsers(sub)
-    docs_cli.add_parsers(sub)
+    for module, add, _ in modules:
+        getattr(importlib.import_module(f"rsw_cli.{module}"), add)(sub)
 
     c = sub.add_parser("scenarios", help="list the built-in scenarios",
                        description="Each built-in scenario's name and the first sentence of its description.")
@@ -371,7 +384,7 @@ def main(argv: list[str] | None = None) -> int:
     if "--ros-args" in argv:
         cut = argv.index("--ros-args")
         argv, ros_args = argv[:cut], argv[cut + 1:]
-    args = parser().parse_args(argv)
+    args = parser(argv[0] if argv and not argv[0].startswith("-") else None).parse_args(argv)
     args.ros_args = ros_args
     if ros_args and args.command != "run":
         return report(args.command, UsageError("--ros-args is only for `rsw run`"))
