@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import random
 import subprocess
 from pathlib import Path
+
+from rsw_bringup import launcher
 
 
 def children(pid: int) -> list[int]:
@@ -39,3 +43,14 @@ def steps_recorded(kids: list[int]) -> int:
             except (OSError, ValueError, KeyError):
                 return 0
     return 0
+
+
+def free_domain() -> int:
+    """A domain id (1..100, at random) that no rsw run holds now, for a test that must know its run's
+    domain: a fixed one fails whenever the same test runs from another checkout at the same time.
+    The lease is released before the run takes it; the random pick keeps that window's odds low."""
+    for dom in random.sample(range(1, 101), 100):
+        with contextlib.suppress(launcher.RunError), launcher.domain_lease(dom):
+            return dom
+    raise AssertionError("every domain id in 1..100 is leased")
+

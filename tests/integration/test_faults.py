@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -18,7 +17,7 @@ from conftest import ROOT, RSW, rsw
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from integration.procs import alive, children, cmdline, steps_recorded
+from integration.procs import alive, children, cmdline, free_domain, steps_recorded
 from integration.readers import read_mcap_ros2
 from integration.test_graph import arrays
 from rsw_analysis import inspect_run
@@ -62,15 +61,6 @@ def start_long_run(out: Path, steps: int = 200_000, *extra: str, rsw_cmd: Path =
         proc.communicate(timeout=60)
         raise AssertionError("the long run made no progress in 120 s")
     return proc
-
-
-def free_domain() -> int:
-    """A domain id outside the launcher's pool that no rsw run holds now: a fixed one would make
-    this test fail whenever the same test runs from another checkout at the same time."""
-    for dom in random.sample(range(1, 101), 100):
-        with contextlib.suppress(launcher.RunError), launcher.domain_lease(dom):
-            return dom
-    raise AssertionError("every domain id in 1..100 is leased")
 
 
 def test_rogue_publisher_is_rejected_counted_and_recorded(tmp_path: Path) -> None:

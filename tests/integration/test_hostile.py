@@ -18,8 +18,8 @@ import numpy as np
 from conftest import ROOT, RSW
 from mcap.reader import make_reader
 
+from integration.procs import free_domain
 from integration.readers import read_mcap_ros2
-from integration.test_faults import free_domain
 from integration.test_graph import arrays
 from rsw_analysis import inspect_run
 from rsw_bringup import launcher

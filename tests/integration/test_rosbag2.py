@@ -24,6 +24,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from integration.procs import free_domain
 from integration.readers import read_mcap_ros2, read_rosbags
 from rsw_bringup import launcher
 from rsw_bringup.schemas import SEPARATOR, _msg_text, full_text, schema_text, type_hash
@@ -61,7 +62,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     assert res.returncode == 0, res.stderr
     out["ns"], out["ns_json"] = tmp / "ns.mcap", json.loads(res.stdout.strip().splitlines()[-1])
     # A default run, long enough for a best-effort rogue publisher to join mid-run.
-    dom = 63
+    dom = free_domain()
     run = subprocess.Popen([str(ROOT / "scripts" / "rsw"), "run", "example3", "--steps", "8000", "--out",
                             str(tmp / "be.mcap"), "--json", "--domain-id", str(dom)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
