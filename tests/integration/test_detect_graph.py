@@ -73,3 +73,13 @@ def test_noisy_graph_with_stealthy_deception_equals_simulator(tmp_path: Path) ->
     summary = json.loads(ins.stdout)["detector"]
     assert summary["kind"] == "cusum" and summary["alarms"] == int(det["alarm"][0].sum())
     assert summary["first_alarm_k"] == int(np.flatnonzero(det["alarm"][0])[0])
+    # `rsw plot` draws the detector beside the other figures; opened as an image, it is not blank.
+    figs = rsw("plot", str(out), "--out", str(tmp_path / "figs"))
+    assert figs.returncode == 0, figs.stderr
+    pngs = [Path(p) for p in figs.stdout.split()]
+    assert [p.name.rsplit("-", 1)[-1] for p in pngs] == ["modes.png", "norm.png", "states.png", "monitor.png",
+                                                          "detector.png"]
+    import matplotlib.image
+
+    img = matplotlib.image.imread(pngs[-1])
+    assert img.shape[0] > 300 and img.shape[1] > 600 and float(img[..., :3].std()) > 0.05

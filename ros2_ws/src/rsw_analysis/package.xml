@@ -10,6 +10,7 @@
   <exec_depend>rsw_graph</exec_depend>
   <exec_depend>rsw_msgs</exec_depend>
   <exec_depend>rsw_bringup</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

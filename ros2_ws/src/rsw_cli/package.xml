@@ -11,6 +11,7 @@
   <exec_depend>rsw_analysis</exec_depend>
   <exec_depend>rsw_tools</exec_depend>
   <exec_depend>rsw_bench</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

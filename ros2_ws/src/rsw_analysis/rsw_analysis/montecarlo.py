@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from rsw_core.linalg import sqnorm
 from rsw_core.psi import applicable_bound
@@ -83,36 +84,31 @@ def add_exact(agg: dict[str, Any], sc: Scenario, sq: np.ndarray) -> None:
 
 
 class _Progress:
-    """A one-line progress bar on stderr (a line per run when stderr is not a terminal)."""
+    """The study's progress: tqdm's bar on a terminal; one line per finished run otherwise (a CI log
+    or `nohup` keeps them, where a redrawn bar would be control characters)."""
 
     def __init__(self, total: int, enabled: bool) -> None:
         self.total, self.enabled, self.done, self.failed = total, enabled, 0, 0
         self.start = time.monotonic()
-        self.tty = sys.stderr.isatty()
         self.lock = threading.Lock()
-        self._draw()
+        self.bar = tqdm(total=total, desc="graph runs", unit="run", file=sys.stderr, dynamic_ncols=True,
+                        disable=not (enabled and sys.stderr.isatty()))
 
     def step(self, ok: bool) -> None:
         with self.lock:
             self.done += 1
             self.failed += 0 if ok else 1
-            self._draw()
+            if not self.bar.disable:
+                if self.failed:
+                    self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+                self.bar.update(1)
+            elif self.enabled:
+                sys.stderr.write(f"{self.done}/{self.total} runs{f', {self.failed} failed' if self.failed else ''}"
+                                 f"  {time.monotonic() - self.start:.1f} s\n")
+                sys.stderr.flush()
 
-    def _draw(self) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * self.done / max(1, self.total))
-        el = time.monotonic() - self.start
-        eta = el / self.done * (self.total - self.done) if self.done else float("nan")
-        line = (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs"
-                f"{f', {self.failed} failed' if self.failed else ''}  {el:.1f} s"
-                + (f", ~{eta:.0f} s left" if self.done and self.done < self.total else ""))
-        if self.tty:
-            sys.stderr.write("\r" + line + ("\n" if self.done == self.total else ""))
-        elif self.done:
-            sys.stderr.write(line + "\n")
-        sys.stderr.flush()
+    def close(self) -> None:
+        self.bar.close()
 
 
 def launch_run(sc: Scenario, path: str, r: int, layout: str) -> dict[str, Any]:
@@ -233,12 +229,15 @@ def run_graph_mc(sc: Scenario, runs: int, outdir: str | Path, parallel: int = 1,
     except (KeyboardInterrupt, Exception) as exc:
         from rsw_bringup.launcher import Interrupted
 
+        bar.close()
+
         if not isinstance(exc, (KeyboardInterrupt, Interrupted)):
             raise
         finished = sum(1 for row in per_run if row.get("complete"))
         raise StudyInterrupted(f"study interrupted: {finished} of {runs} runs finished and kept in {out}; run the "
                                f"same command with --resume to run only the others",
                                exc.signum if isinstance(exc, Interrupted) else 2) from None
+    bar.close()
     good = sorted(states)
     agg: dict[str, Any] = {
         "source": "graph", "scenario": sc.name, "seed": sc.seed, "runs": runs, "runs_complete": len(good),

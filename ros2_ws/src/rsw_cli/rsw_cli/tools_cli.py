@@ -160,8 +160,9 @@ def add_parsers(sub: Any) -> None:
     p = sub.add_parser("plot", help="paper-style figures of a recorded run (PNG)",
                        description="Writes <stem>-modes.png (sigma, sigma_bar, attacks), <stem>-norm.png "
                        "(||x|| of the run), <stem>-states.png (x_i) and, when the monitor was recorded, "
-                       "<stem>-monitor.png (its estimates, intervals, design rates and alarms), against time "
-                       "k*sample_time: four PNGs.")
+                       "<stem>-monitor.png (its estimates, intervals, design rates and alarms) and, with a scenario "
+                       "`detector` block, <stem>-detector.png (its statistic, threshold, alarms and the deceived "
+                       "steps), against time k*sample_time.")
     p.add_argument("file", help="an rsw .mcap file")
     p.add_argument("--out", help="output directory (default: the file's directory)")
     p.add_argument("--linear", action="store_true", help="linear instead of logarithmic ||x|| axis")

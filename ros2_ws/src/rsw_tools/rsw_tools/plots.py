@@ -2,7 +2,7 @@
 
 plot_run: (1) sigma(k), sigma_bar(k) and the attack steps on one time axis (the paper's Fig. 1),
 (2) ||x(k)|| (Fig. 2; psi is not drawn: it bounds a mean square over runs), (3) the state trajectories x_i(k),
-(4) the online monitor's rate estimates.
+(4) the online monitor's rate estimates, (5) the hosted residual detector's statistic against its threshold.
 plot_mc: E||x(k)||^2 and ||chi(k)|| against k, with psi.
 Time is k * sample_time (seconds), from the scenario stored in the file.
 """
@@ -27,7 +27,7 @@ def _title(s: Mapping[str, Any]) -> str:
 
 
 def plot_run(path: str | Path, outdir: str | Path, logy: bool = True) -> list[Path]:
-    """Write <stem>-modes.png, -norm.png, -states.png (and -monitor.png when recorded) into outdir."""
+    """Write <stem>-modes.png, -norm.png, -states.png (and -monitor.png, -detector.png when recorded) into outdir."""
     from rsw_analysis.inspect_run import inspect_columns
 
     s, run = inspect_columns(path)
@@ -100,7 +100,38 @@ def plot_run(path: str | Path, outdir: str | Path, logy: bool = True) -> list[Pa
         mon = run.topics.get(topics.MONITOR, {})
         if len(mon.get("k", ())) and s.get("monitor"):
             paths.append(_plot_monitor(mon, s, stem, out, dt, plt))
+        # (5) the hosted residual detector, when the scenario had one
+        det = run.topics.get(topics.DETECTOR, {})
+        if len(det.get("k", ())) and s.get("detector"):
+            paths.append(_plot_detector(det, s, ek[dec], stem, out, dt, plt))
     return paths
+
+
+def _plot_detector(det: dict[str, np.ndarray], s: Mapping[str, Any], deceived: np.ndarray, stem: str, out: Path,
+                   dt: float, plt: Any) -> Path:
+    """The detector's statistic against its threshold, its alarms, and the steps that were deceived."""
+    d = s["detector"]
+    defined = np.asarray(det["defined"], dtype=bool)
+    alarm = np.asarray(det["alarm"], dtype=bool)
+    t = np.asarray(det["k"]) * dt
+    stat = np.where(defined, np.asarray(det["statistic"], dtype=np.float64), np.nan)  # gaps where undefined
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    for j, kk in enumerate(deceived):
+        ax.axvspan(kk * dt, (kk + 1) * dt, color=C_DEC, alpha=0.3, linewidth=0,
+                   label=f"deceived ({len(deceived)} step{'' if len(deceived) == 1 else 's'})" if j == 0 else None)
+    ax.plot(t, stat, color=C_SIGMA, linewidth=0.9, label=f"{d['kind']} statistic")
+    ax.axhline(float(d["threshold"]), color=C_PSI, linestyle="--", label=f"threshold {float(d['threshold']):.4g}")
+    if alarm.any():
+        ax.plot(t[alarm], stat[alarm], "v", color="k", markersize=4, linestyle="none",
+                label=f"alarm ({int(alarm.sum())})")
+    top = float(np.nanmax(stat)) if defined.any() else 0.0
+    if top > 50 * float(d["threshold"]) > 0:  # a large excursion would flatten the threshold's neighbourhood
+        ax.set_yscale("symlog", linthresh=float(d["threshold"]))
+    ax.set_xlabel(f"time t = k·T  [s]   (T = {dt:g} s)")
+    ax.set_ylabel("statistic")
+    ax.set_title(f"Residual detector: {_title(s)}")
+    ax.legend(loc="upper right", fontsize=8.5, framealpha=0.9)
+    return _save(fig, out / f"{stem}-detector.png", plt)
 
 
 def _plot_monitor(mon: dict[str, np.ndarray], s: Mapping[str, Any], stem: str, out: Path, dt: float, plt: Any) -> Path:
