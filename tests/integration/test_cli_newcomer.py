@@ -86,7 +86,7 @@ def test_help_matches_what_the_commands_do() -> None:
     bench = rsw("bench", "--help").stdout
     assert all(s in bench for s in ("loop", "realtime", "lmi", "sim", "stress", "parallel", "soak", "cluster"))
     plot = " ".join(rsw("plot", "--help").stdout.split())
-    assert "four PNGs" in plot and "-monitor.png" in plot
+    assert all(f"<stem>-{f}.png" in plot for f in ("modes", "norm", "states", "monitor", "detector"))  # what it writes
     readme = (ROOT / "README.md").read_text()
     for cmd in ("mc", "simulate", "compare", "stress", "moments", "inspect", "recover", "plot", "bench", "gallery",
                 "beyond"):
