@@ -24,7 +24,8 @@ def tex() -> str:
     if not PAPER.exists():
         # Only the cross-check of reproduce.py's copied numbers against the .tex needs it; the
         # report generator and the design tests below run without it.
-        pytest.skip(f"the paper's .tex is not at {PAPER} (it is not part of the repository; set RSW_PAPER)")
+        pytest.skip(f"the paper's .tex is not at {PAPER}: the paper is not distributed with the repository, so this "
+                    f"check of reproduce.py's copied numbers against it needs RSW_PAPER (the reproduction runs anyway)")
     return PAPER.read_text()
 
 
