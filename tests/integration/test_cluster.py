@@ -1,6 +1,6 @@
 """Studies on a Dask cluster: a real scheduler and two real workers (`dask scheduler`, `dask worker`
-processes over TCP on localhost), and the embedded LocalCluster. Each worker runs whole graph runs
-on its own domains; the client gets each run's file and states back.
+processes in three network namespaces, real TCP between them), and the embedded LocalCluster. Each
+worker runs whole graph runs on its own domains; the client gets each run's file and states back.
 """
 
 from __future__ import annotations
@@ -15,20 +15,22 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from conftest import ROOT, RSW, rsw
 
+from integration import netns
 from rsw_analysis.montecarlo import simulate_aggregate
 from rsw_core import scenario
 
 STEPS = 60
 
 
-def start(args: list[str], log: Path) -> subprocess.Popen[bytes]:
+def start(args: list[str], log: Path, prefix: list[str]) -> subprocess.Popen[bytes]:
     with open(log, "wb") as f:
-        return subprocess.Popen([sys.executable, "-m", *args], stdout=f, stderr=subprocess.STDOUT,
+        return subprocess.Popen([*prefix, sys.executable, "-m", *args], stdout=f, stderr=subprocess.STDOUT,
                                 start_new_session=True, cwd=ROOT)
 
 
@@ -38,27 +40,53 @@ def kill(proc: subprocess.Popen[bytes]) -> None:
     proc.wait(timeout=30)
 
 
-@pytest.fixture
-def cluster(tmp_path: Path) -> Iterator[tuple[str, dict[str, subprocess.Popen[bytes]]]]:
-    """A scheduler and workers w1, w2 (one thread each), as a user starts them on their machines."""
-    sched_file = tmp_path / "scheduler.json"
-    procs = {"scheduler": start(["distributed.cli.dask_scheduler", "--scheduler-file", str(sched_file),
-                                 "--port", "0", "--no-dashboard", "--host", "127.0.0.1"], tmp_path / "sched.log")}
+@dataclass
+class Cluster:
+    """A scheduler and workers w1, w2 as a user starts them; `client` prefixes the study's command."""
+
+    address: str
+    procs: dict[str, subprocess.Popen[bytes]]
+    client: list[str]
+    hosts: dict[str, str]  # role -> the address its processes listen on
+
+
+@contextlib.contextmanager
+def _hosts() -> Iterator[tuple[dict[str, list[str]], dict[str, str]]]:
+    """Three namespaces (scheduler + client, w1, w2) over a bridge, or localhost where netns is forbidden."""
+    roles = ["scheduler", "w1", "w2"]
     try:
-        deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert sched_file.exists(), (tmp_path / "sched.log").read_text()
-        time.sleep(0.5)  # the file is written whole, but give it a moment
-        address = json.loads(sched_file.read_text())["address"]
-        for w in ("w1", "w2"):
-            procs[w] = start(["distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
-                              "--no-dashboard", "--name", w, "--host", "127.0.0.1", "--no-nanny"],
-                             tmp_path / f"{w}.log")
-        yield address, procs
-    finally:
-        for p in procs.values():
-            kill(p)
+        with netns.hosts(roles, subnet=9) as made:
+            yield ({r: ["ip", "netns", "exec", ns] for r, (ns, _a) in made.items()},
+                   {r: addr for r, (_ns, addr) in made.items()})
+    except netns.Forbidden:
+        yield {r: [] for r in roles}, dict.fromkeys(roles, "127.0.0.1")
+
+
+@pytest.fixture
+def cluster(tmp_path: Path) -> Iterator[Cluster]:
+    """A real `dask scheduler` and two `dask worker` processes (one thread each), each in its own network
+    namespace with real TCP between them over a bridge (on localhost where namespaces are forbidden).
+    Each worker runs its graph runs on its own loopback, so no DDS traffic can cross."""
+    with _hosts() as (prefix, addr):
+        sched_file = tmp_path / "scheduler.json"
+        procs = {"scheduler": start(["distributed.cli.dask_scheduler", "--scheduler-file", str(sched_file),
+                                     "--port", "0", "--no-dashboard", "--host", addr["scheduler"]],
+                                    tmp_path / "sched.log", prefix["scheduler"])}
+        try:
+            deadline = time.monotonic() + 60
+            while not sched_file.exists() and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert sched_file.exists(), (tmp_path / "sched.log").read_text()
+            time.sleep(0.5)  # the file is written whole, but give it a moment
+            address = json.loads(sched_file.read_text())["address"]
+            for w in ("w1", "w2"):
+                procs[w] = start(["distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
+                                  "--no-dashboard", "--name", w, "--host", addr[w], "--no-nanny"],
+                                 tmp_path / f"{w}.log", prefix[w])
+            yield Cluster(address, procs, prefix["scheduler"], addr)
+        finally:
+            for p in procs.values():
+                kill(p)
 
 
 def rows(out: Path) -> list[dict[str, str]]:
@@ -77,28 +105,58 @@ def check_study(out: Path, runs: int) -> dict:
     return {int(r["run_index"]): r["worker"] for r in got}
 
 
-def test_a_study_on_two_workers_equals_the_local_one_even_when_a_worker_dies(cluster, tmp_path: Path) -> None:
-    """Six runs on a scheduler and two workers; one worker is SIGKILLed (with its run) after the first
-    result: the study completes, each run exactly once, the aggregate bit for bit a local study's."""
-    address, procs = cluster
+def test_a_study_on_two_workers_equals_the_local_one_even_when_a_worker_dies(cluster: Cluster,
+                                                                            tmp_path: Path) -> None:
+    """Eight runs on a scheduler and two workers on three hosts; w1 is SIGKILLed (with its run) after
+    the first result: the study completes, each run exactly once, the aggregate bit for bit a local
+    study's, and the survivor took over w1's share."""
     out = tmp_path / "study"
-    study = subprocess.Popen([str(RSW), "run", "example1", "--runs", "6", "--steps", str(STEPS), "--cluster", address,
-                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    study = subprocess.Popen([*cluster.client, str(RSW), "run", "example1", "--runs", "8", "--steps", str(STEPS),
+                              "--cluster", cluster.address, "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         deadline = time.monotonic() + 300
         while not list(out.glob("run-*.mcap")) and time.monotonic() < deadline and study.poll() is None:
             time.sleep(0.1)
         assert list(out.glob("run-*.mcap")), "no run came back from the cluster"
-        kill(procs["w1"])  # with whatever run it was doing
+        kill(cluster.procs["w1"])  # with whatever run it was doing
         _, err = study.communicate(timeout=600)
     finally:
         if study.poll() is None:
             study.kill()
     assert study.returncode == 0, err
-    workers = check_study(out, 6)
-    assert all("tcp://127.0.0.1:" in w for w in workers.values()), workers
+    workers = check_study(out, 8)
+    hosts = {w.split("tcp://")[1].rsplit(":", 1)[0] for w in workers.values()}
+    assert hosts <= {cluster.hosts["w1"], cluster.hosts["w2"]}, workers
     survivor_runs = Counter(workers.values()).most_common(1)[0][1]
-    assert survivor_runs >= 4, workers  # the survivor took over the killed worker's share
+    assert survivor_runs >= 6, workers  # w1 returned at most its first run or two before it died
+
+
+def _strip(rows: list[dict]) -> list[dict]:
+    """A sweep's rows without what differs run to run (timings) or names the host (worker)."""
+    return [{k: v for k, v in r.items() if k not in ("seconds", "compile_seconds", "solve_seconds", "worker")}
+            for r in rows]
+
+
+def test_a_sweep_and_a_stress_study_on_the_cluster_equal_local(cluster: Cluster) -> None:
+    """Theorem 2 re-synthesised at 11 values of beta in blocks on both workers, and a stress study's
+    runs in batches: the rows (eps, psi, ell, gains) and the stress JSON as the local computations'."""
+    sweep = ["sweep", "example3", "--param", "beta", "--values", "0:0.2:0.02", "--theorem", "2", "--json"]
+    local = rsw(*sweep)
+    remote = subprocess.run([*cluster.client, str(RSW), *sweep, "--cluster", cluster.address],
+                            capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert local.returncode == 0 and remote.returncode == 0, remote.stderr
+    a, b = json.loads(local.stdout)["rows"], json.loads(remote.stdout)["rows"]
+    assert _strip(a) == _strip(b) and len(a) == 11
+    assert {r["worker"].split("tcp://")[1].rsplit(":", 1)[0] for r in b} == {cluster.hosts["w1"],
+                                                                             cluster.hosts["w2"]}
+    stress = ["stress", "example3", "--attack", "gilbert_elliott", "--param", "burst=4", "--runs", "200",
+              "--steps", "200", "--json"]
+    local = rsw(*stress)
+    remote = subprocess.run([*cluster.client, str(RSW), *stress, "--cluster", cluster.address],
+                            capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert local.returncode == 0 and remote.returncode == 0, remote.stderr
+    assert json.loads(local.stdout) == json.loads(remote.stdout)
 
 
 def test_an_interrupted_study_resumes_with_only_the_missing_runs(tmp_path: Path) -> None:
@@ -132,6 +190,10 @@ def test_cluster_flags_that_cannot_apply_are_refused() -> None:
     assert not Path("/tmp/rsw-never-written").exists()
     res = rsw("run", "example1", "--runs", "2", "--cluster", "local", "--parallel", "3", "--out", "/tmp/rsw-nw")
     assert res.returncode == 2 and "--parallel" in res.stderr
+    res = rsw("sweep", "example3", "--param", "beta", "--values", "0.1", "--cluster", "local:0")
+    assert res.returncode == 2 and "local:N" in res.stderr and not res.stdout
+    res = rsw("stress", "example3", "--attack", "gilbert_elliott", "--param", "burst=4", "--cluster", "nohost")
+    assert res.returncode == 2 and "tcp://HOST:8786" in res.stderr and not res.stdout
 
 
 def test_a_simulator_study_on_the_cluster_is_bit_identical_to_the_local_one() -> None:

@@ -7,14 +7,13 @@ over UDPv4 (FASTDDS_BUILTIN_TRANSPORTS), so the run really crosses the virtual n
 
 from __future__ import annotations
 
-import subprocess
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from integration import netns
 from integration.readers import read_rosbags
 from integration.test_graph import arrays
 from rsw_bringup import launcher
@@ -24,37 +23,13 @@ from rsw_core.simulate import simulate
 STEPS = 200
 
 
-def ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
-
-
 @pytest.fixture
 def hosts() -> Iterator[dict[str, str]]:
-    tag = uuid.uuid4().hex[:5]
-    bridge_ns = f"rswbr{tag}"
-    names = {"plant": f"rswh1{tag}", "attacker+recorder": f"rswh2{tag}", "controller": f"rswh3{tag}"}
     try:
-        ip("netns", "add", bridge_ns)
-    except (subprocess.CalledProcessError, FileNotFoundError) as exc:
-        pytest.skip(f"this machine forbids network namespaces (ip netns add failed: {exc})")
-    made = [bridge_ns]
-    try:
-        ip("-n", bridge_ns, "link", "add", "br0", "type", "bridge")
-        ip("-n", bridge_ns, "link", "set", "br0", "up")
-        for i, ns in enumerate(names.values(), start=1):
-            ip("netns", "add", ns)
-            made.append(ns)
-            ip("-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}", "netns", bridge_ns)
-            ip("-n", bridge_ns, "link", "set", f"p{i}", "master", "br0")
-            ip("-n", bridge_ns, "link", "set", f"p{i}", "up")
-            ip("-n", ns, "addr", "add", f"10.231.7.{i}/24", "dev", "eth0")
-            ip("-n", ns, "link", "set", "eth0", "up")
-            ip("-n", ns, "link", "set", "lo", "up")
-            ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")  # discovery multicast
-        yield names
-    finally:
-        for ns in reversed(made):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+        with netns.hosts(["plant", "attacker+recorder", "controller"], subnet=7) as made:
+            yield {role: ns for role, (ns, _addr) in made.items()}
+    except netns.Forbidden as exc:
+        pytest.skip(f"this machine forbids network namespaces ({exc})")
 
 
 def test_graph_across_three_namespaces_equals_single_host(hosts: dict[str, str], tmp_path: Path) -> None:

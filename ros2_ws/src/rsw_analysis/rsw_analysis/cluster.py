@@ -1,6 +1,6 @@
-"""Graph-run studies on a Dask cluster: each worker runs whole graph runs on its own host.
+"""Studies on a Dask cluster: graph runs, batches of simulator runs, blocks of sweep points.
 
-A task is one graph run r. On the worker it runs in a child process (`python -m
+A graph task is one graph run r. On the worker it runs in a child process (`python -m
 rsw_analysis.cluster RUN ...`: the launcher handles SIGINT/SIGTERM, which Python allows only in a
 main thread, and a Dask task runs in a worker thread), on a domain id leased on that host, with
 localhost-only discovery, so no DDS traffic crosses hosts. The MCAP file comes back to the client
@@ -8,6 +8,8 @@ as bytes in the task's result (no shared file system needed) and is written into
 --out folder under its run index; the states come back beside it, so the aggregate is the same
 as a local study's. A worker that dies takes its running tasks with it; the scheduler runs them
 again elsewhere, and since run r's draws depend only on (seed, r), the rerun is the same run.
+Simulator studies (`rsw simulate`, `rsw stress`) go as batches of runs joined in run order, LMI
+sweeps as contiguous blocks of points; both come back equal to the local computation.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import socket
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -75,14 +77,9 @@ def _die_with_parent() -> None:
 
 def graph_task(scenario_yaml: str, r: int, layout: str) -> dict[str, Any]:
     """Run graph run r on this worker; returns its per-run row, x(k), the MCAP bytes and where it ran."""
-    from distributed import get_worker
-
     from rsw_analysis.montecarlo import read_run
 
-    try:
-        where = f"{socket.gethostname()}/{get_worker().address}"
-    except ValueError:  # not inside a worker (called directly)
-        where = socket.gethostname()
+    where = _where()
     with tempfile.TemporaryDirectory(prefix="rsw-task-") as tmp:
         path = Path(tmp) / f"run-{r:04d}.mcap"
         sc_file = Path(tmp) / "scenario.yaml"
@@ -107,17 +104,78 @@ def sim_task(scenario_yaml: str, runs: int, first_run: int, steps: int, seed: in
     return simulate(from_text(scenario_yaml), runs=runs, steps=steps, seed=seed, first_run=first_run)
 
 
+def _sim_batches(client: Any, sc: Scenario, runs: int, steps: int, seed: int,
+                 batch: int | None = None) -> Trajectories:
+    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    size = batch or max(1, -(-runs // (4 * n_workers)))
+    text = sc.to_yaml()
+    futs = [client.submit(sim_task, text, min(size, runs - f), f, steps, seed, pure=False)
+            for f in range(0, runs, size)]
+    return Trajectories.concat(list(client.gather(futs)))
+
+
 def simulate_batches(spec: str, sc: Scenario, runs: int, steps: int, seed: int,
                      batch: int | None = None) -> Trajectories:
     """R simulator runs as batches on the cluster, joined in run order (bit-identical to one local call)."""
+    with connect(spec) as client:
+        return _sim_batches(client, sc, runs, steps, seed, batch)
+
+
+@contextmanager
+def simulator(spec: str) -> Iterator[Callable[[Scenario, int], Trajectories]]:
+    """`simulate(sc, runs=R)` on the cluster, one connection for every call (rsw stress makes two)."""
+    with connect(spec) as client:
+        yield lambda sc, runs: _sim_batches(client, sc, runs, sc.steps, sc.seed)
+
+
+def _where() -> str:
+    from distributed import get_worker
+
+    try:
+        return f"{socket.gethostname()}/{get_worker().address}"
+    except ValueError:  # not inside a worker (called directly)
+        return socket.gethostname()
+
+
+def sweep_task(scenario_yaml: str, param: str, values: list[float], theorem: int, form: str,
+               solver: str | None) -> list[dict[str, Any]]:
+    """One block of sweep points, solved as a local sweep solves them (one compiled problem per block)."""
+    from rsw_core import lmi
+    from rsw_core.scenario import from_text
+
+    rows = lmi.sweep(from_text(scenario_yaml), param, values, theorem=theorem, form=form, solver=solver)
+    where = _where()
+    return [{**row, "worker": where} for row in rows]
+
+
+def sweep_blocks(spec: str, sc: Scenario, param: str, values: list[float], theorem: int = 1,
+                 form: str = "derived", solver: str | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """`lmi.sweep` split into contiguous blocks of points (two per worker), rows back in value order.
+
+    Each point's LMIs are the same problem wherever it is solved (Theorem 1 enters the rates as DPP
+    parameters, Theorem 2 is one compiled problem per block), so eps, psi, ell and the gains equal a
+    local sweep's on the same solver build; each row gains a `worker` naming where it was solved.
+    """
+    from distributed import as_completed as dask_completed
+
     text = sc.to_yaml()
     with connect(spec) as client:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        size = batch or max(1, -(-runs // (4 * n_workers)))
-        starts = list(range(0, runs, size))
-        futs = [client.submit(sim_task, text, min(size, runs - f), f, steps, seed, pure=False) for f in starts]
-        parts = client.gather(futs)
-    return Trajectories.concat(list(parts))
+        size = max(1, -(-len(values) // (2 * n_workers)))
+        starts = list(range(0, len(values), size))
+        futs = {client.submit(sweep_task, text, param, values[f:f + size], theorem, form, solver,
+                              pure=False): f for f in starts}
+        blocks: dict[int, list[dict[str, Any]]] = {}
+        try:
+            for fut in dask_completed(list(futs)):
+                blocks[futs[fut]] = fut.result()
+                if progress is not None:
+                    progress(sum(len(b) for b in blocks.values()), len(values))
+        except BaseException:
+            client.cancel(list(futs))
+            raise
+    return [row for f in starts for row in blocks[f]]
 
 
 def _child(argv: list[str]) -> int:

@@ -207,18 +207,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from rsw_core import moments
 
         moments.check_covered(sc)
+    if args.cluster is not None:
+        from rsw_analysis import cluster
+
+        cluster.parse(args.cluster)  # a bad value is an error before anything starts
     # tqdm is off when stderr is not a terminal (disable=None): no control characters in a redirected stream.
     with tqdm(total=len(vals), desc=f"sweep {args.param}", unit="point", file=sys.stderr,
               disable=True if args.no_progress else None, leave=False) as bar:
         def progress(i: int, n: int) -> None:
             bar.update(i - bar.n)
 
-        rows = lmi.sweep(sc, args.param, vals, theorem=args.theorem, form=args.form, solver=args.solver,
-                         progress=progress)
+        if args.cluster is None:
+            rows = lmi.sweep(sc, args.param, vals, theorem=args.theorem, form=args.form, solver=args.solver,
+                             progress=progress)
+        else:
+            rows = cluster.sweep_blocks(args.cluster, sc, args.param, vals, theorem=args.theorem, form=args.form,
+                                        solver=args.solver, progress=progress)
     if args.exact:
         moments.beside_sweep(sc, args.param, rows)
     cols = [args.param, "feasible", "eps", "psi", "ell", "tau_d_star", *(EXACT_COLS if args.exact else []),
-            "seconds"]
+            *(["worker"] if args.cluster is not None else []), "seconds"]
     if args.json:
         print(json.dumps({"scenario": sc.name, "param": args.param, "theorem": args.theorem, "rows": rows}))
     elif args.csv:
@@ -281,6 +289,8 @@ def add_parsers(subparsers: Any) -> None:
     s.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     s.add_argument("--exact", action="store_true", help="beside psi, the exact steady-state sup E||xtilde||^2 "
                    "at each value (rsw moments, for the row's gains) and psi over it")
+    s.add_argument("--cluster", metavar="ADDRESS", help="blocks of points on a Dask cluster: local[:N] or a scheduler "
+                   "address (docs/CLUSTER.md); rows as a local sweep's, plus the worker that solved each")
     s.set_defaults(func=cmd_sweep)
 
 

@@ -84,8 +84,16 @@ def cmd_stress(args: argparse.Namespace) -> int:
     png = png_path(args.plot)
     params = stress.parse_params(args.param)
     _check_required(args.attack, params)
-    res = stress.stress(sc, args.attack, params, runs=args.runs, steps=args.steps,
-                        psi=args.psi, with_monitor=not args.no_monitor)
+    if args.cluster is None:
+        res = stress.stress(sc, args.attack, params, runs=args.runs, steps=args.steps,
+                            psi=args.psi, with_monitor=not args.no_monitor)
+    else:
+        from rsw_analysis import cluster
+
+        cluster.parse(args.cluster)  # a bad value is an error before anything starts
+        with cluster.simulator(args.cluster) as sim:
+            res = stress.stress(sc, args.attack, params, runs=args.runs, steps=args.steps,
+                                psi=args.psi, with_monitor=not args.no_monitor, simulate_runs=sim)
     return emit(res, as_json=args.json, report=report, png=png, plot=plot, public=public)
 
 
@@ -108,6 +116,8 @@ def add_parser(sub: Any) -> None:
     s.add_argument("--no-monitor", action="store_true", help="skip the online monitor's replay over the runs")
     s.add_argument("--plot", help="write the E||x(k)||^2 figure here (.png)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--cluster", metavar="ADDRESS", help="both models' runs as batches on a Dask cluster: local[:N] "
+                   "or a scheduler address (docs/CLUSTER.md); the result equals a local one")
     s.set_defaults(func=cmd_stress)
 
 

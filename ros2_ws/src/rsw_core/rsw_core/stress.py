@@ -12,6 +12,7 @@ what is compared (see bounded_sq).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, NotRequired, TypedDict
 
 import numpy as np
@@ -250,14 +251,20 @@ def monitor_stats(sc: Scenario, t: Trajectories) -> MonitorStats:
 
 
 def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, steps: int | None = None,
-           psi: float | None = None, with_monitor: bool = True) -> StressResult:
-    """The model beside its Bernoulli twin: JSON-ready results plus the curves (under '_curves')."""
+           psi: float | None = None, with_monitor: bool = True,
+           simulate_runs: Callable[[Scenario, int], Trajectories] | None = None) -> StressResult:
+    """The model beside its Bernoulli twin: JSON-ready results plus the curves (under '_curves').
+
+    `simulate_runs(sc, R)` stands in for `simulate(sc, runs=R)` (rsw_analysis.cluster runs it as
+    batches on Dask workers); it must return the same trajectories, so the result is the same.
+    """
+    run = simulate_runs or (lambda s, r: simulate(s, runs=r))
     if steps is not None:
         sc = sc.with_overrides(steps=steps)
     if runs < 1:
         raise ScenarioError("--runs", f"must be >= 1, got {runs}")
     msc, notes = with_model(sc, model, params)
-    t = simulate(msc, runs=runs)
+    t = run(msc, runs)
     st = attack_stats(msc, t)
     dos, dec = msc.attack.dos, msc.attack.deception
     b_nom, b_note = attack_models.model_of("dos", dos).twin_rate(dos, msc.attack.beta_bar, st["dos_rate"])
@@ -265,7 +272,7 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
                                                                        st["deception_rate"])
     notes.extend(n for n in (b_note, a_note) if n is not None)
     bsc = baseline(sc, msc, a_nom, b_nom)
-    tb = simulate(bsc, runs=runs)
+    tb = run(bsc, runs)
     bound = applicable_bound(sc, psi)
     sq_m, sq_b = bounded_sq(msc, t), bounded_sq(bsc, tb)
     def side(scx: Scenario, tr: Trajectories, sq: np.ndarray, stats: dict[str, Any]) -> ModelResult:
