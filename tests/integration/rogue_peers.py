@@ -3,6 +3,7 @@
 `stall`: subscribes RELIABLE/KEEP_ALL to every loop topic (as a recorder would), prints "matched"
 once the loop's publishers are there, then the test stops it with SIGSTOP: a reader that never
 acknowledges again.
+`gate`: forged start-gate announcements and decoy endpoints next to a plant that is alone.
 `forge`: well-formed messages with frame_id "rsw" on measurement and control, counting down from
 k = N with x = 0 (the attack that ended a run early and had it called complete), for `--seconds`.
 """
@@ -98,9 +99,48 @@ def params(node: rclpy.node.Node, seconds: float) -> None:
           if res is not None else "no answer", flush=True)
 
 
+def gate(node: rclpy.node.Node, seconds: float) -> None:
+    """Open a lone plant's start gate: its peers' names (plain, with the run id read from the plant's
+    parameters, with a made-up MAC) on /rsw/ready and decoy endpoints on every loop topic; then
+    watch whether the plant starts (publishes x(0))."""
+    from rcl_interfaces.srv import GetParameters
+    from std_msgs.msg import String
+
+    cli = node.create_client(GetParameters, "/rsw/rsw_plant/get_parameters")
+    run_id = ""
+    if cli.wait_for_service(timeout_sec=30):
+        fut = cli.call_async(GetParameters.Request(names=["run_id"]))
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+        res = fut.result()
+        run_id = res.values[0].string_value if res is not None and res.values else ""
+    print(f"run_id {run_id!r}", flush=True)
+    ready = node.create_publisher(String, topics.relative(topics.READY), topics.READY_QOS)
+    started = [False]
+    node.create_subscription(PlantState, topics.relative(topics.STATE), lambda _m: started.__setitem__(0, True),
+                             topics.DATA_QOS)
+    decoys = []
+    for t, cls in ((topics.STATE, PlantState), (topics.MEASUREMENT, PlantState), (topics.CONTROL, ControlInput)):
+        for _ in range(3):
+            decoys.append(node.create_subscription(cls, topics.relative(t), lambda _m: None, topics.DATA_QOS))
+            decoys.append(node.create_publisher(cls, topics.relative(t), topics.DATA_QOS))
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    decoys += [node.create_subscription(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), lambda _m: None,
+                                        topics.DATA_QOS),
+               node.create_subscription(Clock, topics.CLOCK, lambda _m: None, topics.DATA_QOS)]
+    for name in ("rsw_attacker", "rsw_controller", "rsw_recorder"):
+        for token in (name, f"{name} {run_id}", f"{name} {run_id} {'0' * 16}"):
+            ready.publish(String(data=token))
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not started[0]:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print("plant started" if started[0] else "plant never started", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("kind", choices=("stall", "forge", "race", "params"))
+    ap.add_argument("kind", choices=("stall", "forge", "race", "params", "gate"))
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--steps", type=int, default=8000)
     args = ap.parse_args()
@@ -110,6 +150,8 @@ def main() -> None:
         stall(node, args.seconds)
     elif args.kind == "params":
         params(node, args.seconds)
+    elif args.kind == "gate":
+        gate(node, args.seconds)
     elif args.kind == "race":
         race(node, args.seconds, args.steps)
     else:

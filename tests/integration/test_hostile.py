@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import ROOT, RSW
 from mcap.reader import make_reader
 
@@ -125,3 +126,30 @@ def test_run_parameters_and_the_time_source_cannot_be_changed_from_outside(tmp_p
     assert run.returncode == 0, stderr
     assert "results use_sim_time=False run_index=False" in rogue.stdout, rogue.stdout + rogue.stderr
     equals_simulator(out, steps)
+
+
+def test_a_forged_start_gate_does_not_start_a_plant_that_is_alone(tmp_path: Path) -> None:
+    """Issue 21 item 7: a plant started alone opened its gate in 0.3 s on names from a rogue. Now the
+    plant's peers are held back (their processes only sleep), the rogue announces them by name, by
+    name and run id (read from the plant's parameters), and with a made-up MAC, beside decoy
+    endpoints on every loop topic: the plant never publishes x(0), the run ends at its start limit
+    with a reason, and the plant counted the forged announcements as foreign."""
+    dom = free_domain()
+    sleeper = ["sh", "-c", "sleep 60", "held-back"]
+    rogue = subprocess.Popen([sys.executable, str(ROGUE), "gate", "--seconds", "20"], env=rogue_env(dom, tmp_path),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with pytest.raises(launcher.RunError) as err:
+            launcher.run(scenario.load("example3").with_overrides(steps=200), tmp_path / "gate.mcap",
+                         domain_id=dom, start_timeout_s=12,
+                         wrap={g: sleeper for g in ("attacker", "controller", "recorder")})
+        out, errs = rogue.communicate(timeout=60)
+    finally:
+        if rogue.poll() is None:
+            rogue.kill()
+    assert "run_id ''" not in out and "run_id" in out, out + errs  # it did read the run id
+    assert "plant never started" in out, out + errs
+    assert "step 0" in str(err.value) or "start" in str(err.value), err.value
+    plant_log = (launcher.logs_dir(tmp_path / "gate.mcap") / "plant.log").read_text()
+    assert "foreign message(s) on /rsw/ready" in plant_log, plant_log[-2000:]
+    assert "starting 200" not in plant_log

@@ -6,7 +6,7 @@ import math
 
 from rclpy.serialization import deserialize_message, serialize_message
 
-from rsw_controller.controller_node import validate_measurement
+from rsw_controller.controller_node import lost_slots, validate_measurement
 from rsw_graph import origin
 from rsw_msgs.msg import ControlInput, PlantState
 from rsw_plant.plant_node import validate_control
@@ -51,3 +51,29 @@ def test_content_checks_name_what_is_wrong() -> None:
     assert "out of order" in validate_measurement(PlantState(k=10**9, x=[0.0, 0.0], mode=1), 5, 2, 2)
     assert "not finite" in validate_measurement(PlantState(k=5, x=[math.inf, 0.0], mode=1), 5, 2, 2)
     assert validate_measurement(PlantState(k=5, x=[], mode=0), 5, 2, 2) == ""
+    assert "beyond the run's 300 steps" in validate_measurement(PlantState(k=10**9, x=[0.0, 0.0], mode=1), 5, 2, 2,
+                                                                300)
+
+
+def test_a_real_time_catch_up_never_runs_past_the_run() -> None:
+    """Issue 21 item 5: an own-looking k + 1e9 ran the controller's catch-up on; it is bounded by N."""
+    assert lost_slots(5, 9, 300) == range(5, 9)
+    assert lost_slots(5, 300, 300) == range(5, 300)
+    assert len(lost_slots(5, 10**9, 300)) == 0 and len(lost_slots(5, 301, 300)) == 0
+
+
+def test_the_start_gate_opens_only_for_this_runs_own_nodes() -> None:
+    """A name alone (issue 21's forged gate), another run's id or key, or a changed name is not a peer."""
+    key, other = bytes(range(32)), bytes(32)
+    token = origin.ready_token(key, "rsw_attacker", "run-7")
+    assert origin.ready_name(key, token, "run-7") == "rsw_attacker"
+    assert origin.ready_name(key, "rsw_attacker", "run-7") is None  # the name alone
+    assert origin.ready_name(key, "rsw_attacker run-7", "run-7") is None  # without the MAC
+    assert origin.ready_name(other, token, "run-7") is None  # another key
+    assert origin.ready_name(key, token, "run-8") is None  # another run
+    assert origin.ready_name(key, token.replace("attacker", "recorder"), "run-7") is None  # changed
+    assert origin.ready_name(key, "", "run-7") is None
+    # Nodes started by hand without a key: the run id must still match.
+    assert origin.ready_name(None, origin.ready_token(None, "rsw_recorder", "r1"), "r1") == "rsw_recorder"
+    assert origin.ready_name(None, "rsw_recorder", "r1") is None
+    assert origin.ready_name(None, "rsw_recorder r2", "r1") is None

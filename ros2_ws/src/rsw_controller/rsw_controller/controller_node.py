@@ -20,8 +20,10 @@ from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, DetectorStatus, MonitorAlarm, MonitorStatus, PlantState
 
 
-def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str:
+def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int, steps: int | None = None) -> str:
     """Why a measurement cannot be slot k's packet or lost-slot notice, or '' if it can."""
+    if steps is not None and msg.k > steps:
+        return f"step index {msg.k} beyond the run's {steps} steps"
     if msg.k != k:
         return f"step index {msg.k} out of order (expected {k})"
     if len(msg.x) == 0:
@@ -33,6 +35,15 @@ def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int) -> str
     if not 1 <= msg.mode <= n_modes:
         return f"mode {msg.mode} not in 1..{n_modes}"
     return ""
+
+
+def lost_slots(next_k: int, msg_k: int, steps: int) -> range:
+    """Real time: the slots a measurement for step msg_k says were lost, bounded by the run.
+
+    A k beyond the run's steps is no slot of it: catching up to k + 1e9 ran the loop on for
+    minutes and recorded rows the loop never had (issue 21); such a message is rejected instead.
+    """
+    return range(next_k, msg_k) if msg_k <= steps else range(0)
 
 
 MONITOR_FIELDS = [f for f in MonitorStatus.get_fields_and_field_types() if f not in ("header", "k")]
@@ -69,10 +80,10 @@ class ControllerNode(LoopNode):
     def _on_measurement(self, msg: PlantState) -> None:
         sc = self.scenario
         if self.mode == "realtime" and msg.k > self.next_k:
-            while self.next_k < msg.k:  # the slots in between were dropped for real
-                self._observe(self.next_k, False, self.xbar, 0, np.zeros(self.scenario.n_u))
-                self.next_k += 1
-        reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes)
+            for k in lost_slots(self.next_k, int(msg.k), sc.steps):  # the slots in between were dropped for real
+                self._observe(k, False, self.xbar, 0, np.zeros(self.scenario.n_u))
+                self.next_k = k + 1
+        reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes, sc.steps)
         if reason:
             # As if nothing had arrived: keep waiting for slot k's packet or notice.
             self.reject(topics.MEASUREMENT, int(msg.k), reason)

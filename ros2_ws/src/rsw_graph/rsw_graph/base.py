@@ -1,8 +1,9 @@
 """Base node: loads the run's scenario from parameters and takes part in the start gate.
 
 No step may be lost to the discovery stall: every node waits until its own endpoints have
-matched their expected peers, then announces itself on /rsw/ready; the plant starts step 0
-only when every other node has announced and its own endpoints have matched.
+matched their expected peers, then announces itself on /rsw/ready (its name and the run id,
+MACed under the run key: rsw_graph.origin.ready_token); the plant starts step 0 only when every
+other node has announced and its own endpoints have matched.
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ class LoopNode(Node):
             self.destroy_timer(self._gate_timer)
             if not self._announced:
                 self._announced = True
-                self._ready_pub.publish(String(data=self.get_name()))
+                self._ready_pub.publish(String(data=origin.ready_token(self._key, self.get_name(), self.run_id)))
             self.on_start()
 
     def gate_open(self) -> bool:

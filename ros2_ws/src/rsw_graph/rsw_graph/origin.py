@@ -113,3 +113,28 @@ def verify(key: bytes, topic: str, data: bytes) -> bytes | None:
     got = data[at + len(_PLAIN):at + len(_PLAIN) + TAG_LEN]
     plain = data[:_LEN_AT] + (len(_PLAIN) + 1).to_bytes(4, order) + _PLAIN + data[at + len(_PLAIN) + TAG_LEN:]  # type: ignore[arg-type]
     return plain if hmac.compare_digest(got, _tag(key, topic, plain)) else None
+
+
+def _ready_mac(key: bytes, text: str) -> str:
+    return hashlib.blake2b(b"ready\0" + text.encode(), digest_size=TAG_LEN // 2, key=key).hexdigest()
+
+
+def ready_token(key: bytes | None, name: str, run_id: str) -> str:
+    """What a node says on the start gate (/rsw/ready): its name and the run's id, MACed under the run key.
+
+    The gate used to open on names alone, so a peer that said "rsw_attacker" started a plant that
+    was alone (issue 21). Without a key (nodes started by hand) the run id is all there is.
+    """
+    text = f"{name} {run_id}"
+    return text if key is None else f"{text} {_ready_mac(key, text)}"
+
+
+def ready_name(key: bytes | None, token: str, run_id: str) -> str | None:
+    """The node a start-gate token announces for this run, or None (another run's, forged, malformed)."""
+    text, mac = token, ""
+    if key is not None:
+        text, _, mac = token.rpartition(" ")
+        if not hmac.compare_digest(mac.encode(), _ready_mac(key, text).encode()):
+            return None
+    name, sep, rid = text.partition(" ")
+    return name if sep and rid == run_id and name else None

@@ -14,7 +14,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String, UInt64
 
 from rsw_core import noise, plant, supervisor, switching
-from rsw_graph import spin, topics
+from rsw_graph import origin, spin, topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState, PlantStep
 
@@ -60,7 +60,8 @@ class PlantNode(LoopNode):
         self.expect_publishers(self._sub, 1)
         self._peers = {"rsw_attacker", "rsw_controller"} | ({"rsw_recorder"} if self.record else set())
         self._seen: set[str] = set()
-        self.create_subscription(String, topics.relative(topics.READY), self._on_ready, topics.READY_QOS)
+        self._ready_sub = self.create_subscription(String, topics.relative(topics.READY), self._on_ready,
+                                                   topics.READY_QOS)
         self._started = False
         # Lockstep flow control: what the recorder holds (topics.PROGRESS); the plant does not
         # publish x(k) more than RECORDER_WINDOW steps ahead of it, so no writer's bounded
@@ -84,7 +85,12 @@ class PlantNode(LoopNode):
             self.expect_subscribers(self._applied, 0, by_recorder=True)
 
     def _on_ready(self, msg: String) -> None:
-        self._seen.add(str(msg.data))
+        """Only this run's own nodes open the gate: a name without the run key's MAC is foreign."""
+        name = origin.ready_name(self._key, str(msg.data), self.run_id)
+        if name is None:
+            self.on_foreign(self._ready_sub.topic_name, len(msg.data))
+            return
+        self._seen.add(name)
 
     def gate_open(self) -> bool:
         return self._peers <= self._seen
