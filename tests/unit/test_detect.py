@@ -148,11 +148,14 @@ def test_detectors_need_noise() -> None:
                                           ("cusum", {"arl0": 100.0})])
 def test_measured_false_alarms_match_the_target(name: str, kw: dict[str, float]) -> None:
     res = detection.study(scn.load("example3-noisy"), name, attacks=(), runs=150, steps=200, roc=False, **kw)
-    lo, hi = res["false_alarm_interval_95"]
+    lo, hi = res["false_alarm_interval_95_with_calibration"]
+    mlo, mhi = res["false_alarm_interval_95"]
     target = res["target_false_alarm_rate"]
-    assert res["false_alarms"] > 100
-    # The calibration runs carry their own Monte Carlo error (about 400 alarms: +-10 %); widen by it.
-    assert lo * 0.9 <= target <= hi * 1.1, (lo, res["false_alarm_rate"], hi)
+    assert res["false_alarms"] > 100 and res["false_alarm_runs"] == res["calibration"]["runs"] >= 150
+    # The measured rate's interval, widened by the calibration runs' own Monte Carlo error (none for
+    # chi2, whose quantile is exact), holds the target.
+    assert lo <= mlo <= mhi <= hi and (name != "chi2" or (lo, hi) == (mlo, mhi))
+    assert lo <= target <= hi, (lo, res["false_alarm_rate"], hi)
     if name == "cusum":
         assert res["target_arl0"] == 100.0 and abs(res["arl0"] / 100.0 - 1.0) < 0.2
 

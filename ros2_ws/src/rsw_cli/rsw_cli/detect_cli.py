@@ -22,9 +22,11 @@ def _plot_roc(res: dict[str, Any], png: Path) -> None:
 
 def report(res: dict[str, Any]) -> str:
     lo, hi = res["false_alarm_interval_95"]
+    wlo, whi = res["false_alarm_interval_95_with_calibration"]
     lines = [f"{res['scenario']}: {res['detector']} (threshold {res['threshold']:.6g}), {res['runs']} runs x "
              f"{res['steps']} steps, seed {res['seed']}; replay and stealthy start at k = {res['onset_step']}",
-             f"  false alarms per step: {_fmt(res['false_alarm_rate'])} (95% {_fmt(lo)}..{_fmt(hi)}), target "
+             f"  false alarms per step: {_fmt(res['false_alarm_rate'])} over {res['false_alarm_runs']} attack-free "
+             f"runs (95% {_fmt(lo)}..{_fmt(hi)}; with the calibration's error {_fmt(wlo)}..{_fmt(whi)}), target "
              f"{_fmt(res['target_false_alarm_rate'])}; ARL0 {_fmt(res['arl0'])} (target {_fmt(res['target_arl0'])})",
              f"  calibration: {res['calibration']['method']} ({res['calibration']['runs']} attack-free runs)",
              f"  {'attack':16} {'P_D':>7} {'chance':>7} {'mean delay':>11} {'worst':>6} {'E||x||^2':>11} "

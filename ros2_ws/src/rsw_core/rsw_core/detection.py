@@ -2,8 +2,8 @@
 
 For one detector (rsw_core.detect) the study (1) calibrates its threshold on attack-free runs of the
 scenario drawn from their own seed (rng.Stream.CALIBRATION), (2) measures its false-alarm rate on
-fresh attack-free runs (the scenario's seed), and (3) runs each attack with the same seed, hence the
-same noise draws, and reports the fraction of runs with an alarm at or after the attack's onset, the
+as many fresh attack-free runs (the scenario's seed; at least `runs`), and (3) runs each attack
+with the same seed, hence the same noise draws as the first `runs` of them, and reports the fraction of runs with an alarm at or after the attack's onset, the
 mean and worst delay from onset to the first such alarm, the chance of such an alarm without the
 attack (the same onsets on the attack-free runs), and E||x||^2 after onset against that noise floor.
 A threshold sweep gives the ROC (false-alarm rate, detection probability per attack); the stealthy
@@ -18,6 +18,7 @@ onset of the Bernoulli and DoS attacks is each run's first attacked step.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -193,22 +194,41 @@ def study(sc: Scenario, detector: str, fa_rate: float | None = None, arl0: float
     threshold = detect.calibrate(detector, cz, ct, sc.n_x, fa_rate=fa_rate, arl0=arl0, window=window, bias=b)
     det = detect.make(detector, threshold, sc.n_x, window, b)
 
-    null = simulate(base, runs=runs)
-    nz, nt = _traces(model, null)
-    ntr = detect.run(det, nz, nt)
-    n_def, n_alarm = int(ntr.defined.sum()), int(ntr.alarm.sum())
+    # False alarms are measured on as many fresh attack-free runs as the calibration used (at least
+    # `runs`): with 400 runs the windowed test's clustered alarms gave 0.00146 (0.001..0.00191) for a
+    # target of 0.002, where 5,000 fresh runs give 0.00202. The first `runs` of them (the same draws
+    # as the attacked runs) give each attack's chance and noise floor.
+    fa_runs = max(runs, cal_runs)
+    null_all = simulate(base, runs=fa_runs)
+    nz, nt = _traces(model, null_all)
+    ntr_all = detect.run(det, nz, nt)
+    null = null_all.head(runs)
+    ntr = dataclasses.replace(ntr_all, **{f.name: getattr(ntr_all, f.name)[:runs]
+                                          for f in dataclasses.fields(ntr_all)})
+    n_def, n_alarm = int(ntr_all.defined.sum()), int(ntr_all.alarm.sum())
     fa = n_alarm / n_def if n_def else math.nan
-    lo, hi = run_interval(ntr)
+    lo, hi = run_interval(ntr_all)
+    # A simulated threshold carries the calibration runs' own Monte Carlo error: the target lies within
+    # the measured rate's interval widened by it (chi2's quantile is exact, so nothing to add).
+    cal_lo, cal_hi, rel_cal = math.nan, math.nan, 0.0
+    if detector != "chi2":
+        ctr = detect.run(det, cz, ct)
+        cal_lo, cal_hi = run_interval(ctr)
+        cal_rate = detect.false_alarm_rate(ctr)
+        rel_cal = (cal_hi - cal_lo) / (2 * 1.96) / cal_rate if cal_rate > 0 else 0.0
+    half = 1.96 * math.hypot((hi - lo) / (2 * 1.96), fa * rel_cal)
     res: dict[str, Any] = {
         "scenario": sc.name, "detector": detector, "threshold": threshold, "runs": runs, "steps": n_steps,
         "seed": sc.seed, "onset_step": start,
         "target_false_alarm_rate": target_rate,
         "false_alarm_rate": fa, "false_alarm_interval_95": [lo, hi], "false_alarms": n_alarm,
-        "tested_steps": n_def,
+        "false_alarm_interval_95_with_calibration": [max(0.0, fa - half), fa + half],
+        "tested_steps": n_def, "false_alarm_runs": fa_runs,
         "target_arl0": 1.0 / target_rate, "arl0": n_def / n_alarm if n_alarm else None,
         "arl0_interval_95": [1.0 / hi if hi > 0 else None, 1.0 / lo if lo > 0 else None],
         "residual": "one-step predictor, z = r^T Sigma^-1 r (chi-square, n_x dof, per test)",
         "calibration": {"runs": cal_runs, "seed": cal_seed,
+                        "rate_interval_95": [cal_lo, cal_hi] if detector != "chi2" else None,
                         "method": {"chi2": "exact chi-square quantile (scipy.stats.chi2)",
                                    "window_chi2": "empirical quantile of the windowed statistic on attack-free runs",
                                    "cusum": "bisection of h to the attack-free runs' mean time between alarms"}

@@ -39,6 +39,11 @@ class Trajectories:
         """(R, N, n_x) the value in the controller's packet (valid where delivered): x_a or y."""
         return np.where(self.alpha[..., None], self.x_a, self.sensed)
 
+    def head(self, n: int) -> Trajectories:
+        """Runs 0 .. n-1 (the same runs as a call with runs=n)."""
+        return Trajectories(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[:n]
+                               for f in fields(Trajectories)})
+
     @staticmethod
     def concat(parts: list[Trajectories]) -> Trajectories:
         """Batches of runs (first_run = 0, b, 2b, ...) joined in run order: the same as one call for all runs."""

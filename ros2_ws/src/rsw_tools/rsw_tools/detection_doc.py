@@ -71,8 +71,11 @@ def render(d: dict[str, Any], figdir: Path, rel: str) -> str:
         "by simulation on attack-free runs from their own seed (the window's statistic's empirical quantile; "
         "CUSUM's h by bisection to the runs' mean time between false alarms), because correlated z make the "
         "textbook chi-square(n W) and Siegmund values inexact.",
-        "- **False-alarm rate**: alarms per tested step on fresh attack-free runs (the scenario's seed), with a "
-        "95 % interval over runs (alarms within a run are correlated).",
+        "- **False-alarm rate**: alarms per tested step on as many fresh attack-free runs as the calibration "
+        "used (the scenario's seed), with a 95 % interval over runs (alarms within a run are correlated), "
+        "then that interval widened by the calibration runs' own Monte Carlo error (the simulated thresholds; "
+        "chi-square's is exact). The first runs of that set, the attacked runs' noise draws, give chance and "
+        "floor.",
         "- **Detection**: an attacked run is detected when an alarm falls at or after its onset (the stealthy "
         f"attack and the replay start at k = {first['onset_step']}; the Bernoulli deception and the DoS at "
         "each run's first attacked step). *Chance* is the same fraction on the attack-free runs with the same "
@@ -82,13 +85,15 @@ def render(d: dict[str, Any], figdir: Path, rel: str) -> str:
         "",
         "## Side by side",
         "",
-        "| detector | threshold | false alarms / step (95 %) | ARL0 |",
-        "| --- | --- | --- | --- |",
+        "| detector | threshold | false alarms / step (95 %; with the calibration's error) | runs | ARL0 |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for name, r in res.items():
         lo, hi = r["false_alarm_interval_95"]
-        lines.append(f"| {name} | {_g(r['threshold'])} | {_g(r['false_alarm_rate'])} ({_g(lo)}..{_g(hi)}), "
-                     f"target {_g(r['target_false_alarm_rate'])} | {_g(r['arl0'])} |")
+        wlo, whi = r["false_alarm_interval_95_with_calibration"]
+        lines.append(f"| {name} | {_g(r['threshold'])} | {_g(r['false_alarm_rate'])} ({_g(lo)}..{_g(hi)}; "
+                     f"{_g(wlo)}..{_g(whi)}), target {_g(r['target_false_alarm_rate'])} | "
+                     f"{r['false_alarm_runs']} | {_g(r['arl0'])} |")
     lines += ["", "| attack | detector | P_D | chance | mean delay | worst delay | E\\|\\|x\\|\\|² / floor | verdict |",
               "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for att in ATTACKS:
