@@ -4,8 +4,9 @@ For one detector (rsw_core.detect) the study (1) calibrates its threshold on att
 scenario drawn from their own seed (rng.Stream.CALIBRATION), (2) measures its false-alarm rate on
 as many fresh attack-free runs (the scenario's seed; at least `runs`), and (3) runs each attack
 with the same seed, hence the same noise draws as the first `runs` of them, and reports the
-fraction of runs with an alarm at or after the attack's onset, the mean and worst delay from onset to the first such alarm, the chance of such an alarm without the
-attack (the same onsets on the attack-free runs), and E||x||^2 after onset against that noise floor.
+fraction of runs with an alarm at or after the attack's onset, the mean and worst delay from
+onset to the first such alarm, the chance of such an alarm without the attack (the same onsets
+on the attack-free runs), and E||x||^2 after onset against that noise floor.
 A threshold sweep gives the ROC (false-alarm rate, detection probability per attack); the stealthy
 attacker stays designed for the nominal threshold throughout the sweep.
 
