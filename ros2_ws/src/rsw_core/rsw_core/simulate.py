@@ -41,8 +41,9 @@ class Trajectories:
 
     def head(self, n: int) -> Trajectories:
         """Runs 0 .. n-1 (the same runs as a call with runs=n)."""
-        return Trajectories(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[:n]
-                               for f in fields(Trajectories)})
+        cut: dict[str, Any] = {f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[:n]
+                               for f in fields(Trajectories)}
+        return Trajectories(**cut)
 
     @staticmethod
     def concat(parts: list[Trajectories]) -> Trajectories:
