@@ -128,6 +128,32 @@ def test_run_report_shows_inspect_numbers(study: Path, browser: Any, tmp_path: P
     _not_blank(tmp_path / "run.png")
 
 
+def test_run_report_shows_the_hosted_detector(browser: Any, tmp_path: Path) -> None:
+    """Issue 19: a noisy run with a chi-square hosted in the controller; the report adds its chart
+    (statistic against threshold, alarms marked) and the numbers `rsw inspect --json` gives for it."""
+    import yaml
+
+    data = yaml.safe_load((ROOT / "ros2_ws/src/rsw_core/rsw_core/builtin/example3-noisy.yaml").read_text())
+    data["steps"] = 200
+    data["detector"] = {"kind": "chi2", "threshold": 9.21}  # P(chi2_2 > 9.21) = 0.01 per step
+    sc = tmp_path / "noisy.yaml"
+    sc.write_text(yaml.safe_dump(data, sort_keys=False))
+    mcap = tmp_path / "noisy.mcap"
+    res = _rsw("run", str(sc), "--out", str(mcap))
+    assert res.returncode == 0, res.stderr
+    want = json.loads(_cli("inspect", str(mcap), "--json")[1])["detector"]
+    assert want["kind"] == "chi2" and want["alarms"] > 0  # the Bernoulli deception is seen
+    out = tmp_path / "noisy.html"
+    code, _, err = _cli("report", str(mcap), "--out", str(out))
+    assert code == 0, err
+    page, errors, _ = _open(browser, out, tmp_path / "noisy.png")
+    assert errors == []
+    assert page.get_attribute("body", "data-charts") == "7"  # the run's six and the detector's
+    assert f"alarms ({want['alarms']})" in page.inner_text("body")
+    assert _cells(page, "table.detector td[data-key]") == want
+    _not_blank(tmp_path / "noisy.png")
+
+
 def test_montecarlo_report_shows_the_per_run_table(study: Path, browser: Any, tmp_path: Path) -> None:
     out = tmp_path / "mc.html"
     code, _, err = _cli("report", str(study), "--out", str(out))

@@ -169,7 +169,30 @@ def run_page_data(path: str | Path) -> tuple[dict[str, Any], Any, str]:
             charts.append(_chart(f"monitor-{key}", f"monitor: {name} with its 95% interval; alarms raised "
                                  f"({len(marks)}) as vertical lines", mt, ser, ylabel="rate", bands=[(2, 3)],
                                  marks=marks, ymin=0.0, ymax=1.0))
+    det = run.topics.get(topics.DETECTOR, {})
+    d = s.get("detector")
+    if d and len(det.get("k", ())):
+        charts.append(_detector_chart(det, d, dt))
     return {"kind": "run", "sample_time": dt, "charts": charts}, s, run.info.get("scenario", "")
+
+
+def _detector_chart(det: dict[str, np.ndarray], d: Any, dt: float) -> dict[str, Any]:
+    """The hosted detector's statistic (gaps where it is not defined) against its threshold, alarms as lines.
+
+    A log axis once the statistic runs far past the threshold (a bounded deception against chi-square),
+    as `rsw plot`'s detector figure does, so the threshold stays visible.
+    """
+    dk = det["k"].astype(np.int64)
+    stat = np.where(np.asarray(det["defined"], dtype=bool), np.asarray(det["statistic"], dtype=float), np.nan)
+    thr = float(d["threshold"])
+    finite = stat[np.isfinite(stat)]
+    log = bool(finite.size and thr > 0 and finite.max() > 50 * thr)
+    marks = (dk[np.asarray(det["alarm"], dtype=bool)] * dt).tolist()
+    return _chart("detector", f"detector {d['kind'] or ''}: statistic against its threshold; alarms ({d['alarms']}) "
+                  "as vertical lines", dk * dt,
+                  [{"label": "statistic", "color": COLORS[0], "values": stat},
+                   {"label": f"threshold {thr:.4g}", "color": "#c0392b", "dash": True,
+                    "values": np.full(len(dk), thr)}], ylabel="statistic", log=log, marks=marks)
 
 
 # ---------------------------------------------------------------- a Monte Carlo folder
@@ -264,6 +287,9 @@ def _run_tables(s: Any) -> str:
                        for a in m["alarms"])
         parts.append("<h3>alarms</h3><table class=\"alarms\"><tr><th>k</th><th>kind</th><th>raised</th>"
                      f"<th>estimate</th><th>low</th><th>high</th><th>design</th></tr>{rows}</table>")
+    d = s.get("detector")
+    if d:
+        parts += ["<h3>detector</h3>", _kv_table(dict(d), "detector")]
     parts.append("</details>")
     return "".join(parts)
 
