@@ -174,8 +174,8 @@ def add_parsers(sub: Any) -> None:
                        "beside the received xbar(k), ||x(k)||, sigma/sigma_bar with the attack lanes, the monitor's "
                        "estimates and alarms, and a hosted detector's statistic, threshold and alarms (noisy "
                        "scenarios with `detector:`). For a folder of `rsw run --runs`: E||x(k)||^2 and ||chi(k)|| "
-                       "with the per-run spread, psi beside E||xtilde||^2, and the per-run table. Charts keep the min and max "
-                       "per bucket of steps; tables are never downsampled.")
+                       "with the per-run spread, psi beside E||xtilde||^2, and the per-run table. Charts keep the min "
+                       "and max per bucket of steps; tables are never downsampled.")
     h.add_argument("source", help="an rsw .mcap file or a Monte Carlo folder (with aggregate.json)")
     h.add_argument("--out", required=True, help="the .html file to write")
     h.add_argument("--force", action="store_true", help="overwrite --out if it exists")
