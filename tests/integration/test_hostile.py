@@ -113,7 +113,15 @@ def test_forged_well_formed_traffic_is_told_apart_by_origin(tmp_path: Path) -> N
     assert s["complete"] and s["steps"] == steps
     assert s["final_norm"] == float(np.linalg.norm(ref.x[0][-1]))
     assert s["foreign_messages"]["/rsw/plant/control"] >= foreign["/rsw/plant/control"]
-    assert "foreign:" in inspect_run.format_summary(s)
+    text = inspect_run.format_summary(s)
+    assert "foreign:" in text
+    # Who sent them, as far as the graph says (no per-message publisher id here): the rogue's node, on
+    # each topic it forged, and none of the run's own nodes.
+    for topic in ("/rsw/plant/control", "/rsw/controller/measurement", "/rsw/plant/state"):
+        nodes = {p["node"] for p in s["foreign_publishers"].get(topic, [])}
+        assert nodes == {"/rsw/rogue_peer"}, (topic, s["foreign_publishers"])
+        assert f"other publishers on {topic}: /rsw/rogue_peer (gid " in text
+    assert not any(p["node"].split("/")[-1].startswith("rsw_") for ps in s["foreign_publishers"].values() for p in ps)
 
 
 def test_run_parameters_and_the_time_source_cannot_be_changed_from_outside(tmp_path: Path) -> None:

@@ -29,6 +29,7 @@ from mcap.stream_reader import StreamReader
 
 from rsw_analysis.summary import AlarmEvent, DetectorSummary, MonitorSummary, RunSummary, TimingSummary
 from rsw_bringup import runinfo, schemas
+from rsw_bringup.runinfo import ForeignPublisher
 from rsw_core.monitor import ALARM_NAMES
 from rsw_graph import topics
 
@@ -442,6 +443,7 @@ def summarize(run: RunData) -> RunSummary:
         "planned_steps": None if planned is None else int(planned),
         "topics": counts,
         "foreign_messages": dict(run.foreign),
+        "foreign_publishers": _foreign_publishers(run),
         "deception_steps": int(np.count_nonzero(dec & ~dos)),
         "deception_attempts": int(np.count_nonzero(dec)),
         "dos_steps": int(np.count_nonzero(dos)),
@@ -463,6 +465,16 @@ def summarize(run: RunData) -> RunSummary:
         "detector": _detector(run, sc),
     }
     return cast(RunSummary, {**summary, **_timing(run, mode)})
+
+
+def _foreign_publishers(run: RunData) -> dict[str, list[ForeignPublisher]]:
+    """The recorder's list of who else published on each topic (graph endpoints, not per message)."""
+    listed = run.run_result.get("foreign_publishers")
+    if not isinstance(listed, dict):
+        return {}
+    full = {run.name(t): t for t in topics.RECORDED}  # the loop's topics by their default names, as elsewhere
+    return {full.get(topic, topic): [p for p in pubs if isinstance(p, dict)]
+            for topic, pubs in listed.items() if isinstance(pubs, list)}
 
 
 def _detector(run: RunData, sc: dict[str, Any]) -> DetectorSummary | None:
@@ -636,6 +648,9 @@ def format_summary(s: RunSummary) -> str:
     if s["foreign_messages"]:
         lines.append("  foreign:     " + ", ".join(f"{t} {n}" for t, n in s["foreign_messages"].items())
                      + " (not the run's own: recorded apart, not counted as steps)")
+    for t, pubs in s.get("foreign_publishers", {}).items():
+        lines.append(f"  other publishers on {t}: " + ", ".join(f"{p['node']} (gid {p['gid']}, {p['reliability']})"
+                                                             for p in pubs))
     if s["stop_reason"] and s["truncated"]:
         lines.append(f"  read ended:  {s['stop_reason']}")
     return "\n".join(lines)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any, TypedDict
 
+from rsw_bringup.runinfo import ForeignPublisher
+
 
 class AlarmEvent(TypedDict):
     """One raise or clear on /rsw/monitor/alarm."""
@@ -78,6 +80,7 @@ class RunSummary(TimingSummary):
     planned_steps: int | None
     topics: dict[str, int]
     foreign_messages: dict[str, int]
+    foreign_publishers: dict[str, list[ForeignPublisher]]  # publishers not of the run's nodes, per topic
     deception_steps: int
     deception_attempts: int
     dos_steps: int

@@ -38,6 +38,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.task import Future
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
@@ -65,6 +66,10 @@ DEDUP_S = 10.0
 # of a step already recorded): the same topic, a channel of its own; analysis skips it.
 ORIGIN_KEY = "rsw_origin"
 FOREIGN = "foreign"
+# The run's own nodes (topics.relative names under the run's namespace); any other publisher is listed.
+OWN_NODES = frozenset({"rsw_plant", "rsw_attacker", "rsw_controller", "rsw_recorder"})
+UNKNOWN = "_NODE_NAMESPACE_UNKNOWN_"  # rmw's name for an endpoint whose node it has not learnt (yet)
+PUBLISHER_POLL_TICKS = 2  # the graph's publishers are read once a second (2 x FLUSH_PERIOD_S)
 FOREIGN_BYTES_CAP = 1 << 20  # per topic: foreign bytes beyond this are counted, not written
 # Space kept free for finalizing: the chunk being built, the summary (schemas, channels,
 # statistics, metadata, one index per chunk) and the footer. Below it the recorder stops.
@@ -150,6 +155,8 @@ class _Topic:
         self.primary_bag: Counter[bytes] = Counter()
         self.pending: deque[tuple[float, int, bytes, bool]] = deque()  # catch-all messages awaiting dedup
         self.foreign_channel: int | None = None
+        self.foreign_publishers: dict[str, runinfo.ForeignPublisher] = {}  # by GID, as the graph showed them
+        self.nameless_looks: dict[str, int] = {}  # by GID: looks in a row its node had no name
         self.foreign = 0  # messages not from the run's own nodes (all of them, written or not)
         self.foreign_bytes = 0  # of those, written
 
@@ -211,6 +218,8 @@ class RecorderNode(LoopNode):
         if self.mode == "lockstep":
             self._progress_pub = self.create_publisher(UInt64, topics.relative(topics.PROGRESS), topics.PUB_QOS)
             self.expect_subscribers(self._progress_pub, 1, by_recorder=False)
+        self._ticks = 0
+        self._own_prefixes: set[bytes] = set()  # GUID prefixes of the run's nodes' participants
         self.create_timer(FLUSH_PERIOD_S, self._tick)
 
     # ------------------------------------------------------------ file
@@ -232,9 +241,46 @@ class RecorderNode(LoopNode):
             infos = self.get_publishers_info_by_topic(t.full)
         except Exception:  # finalizing after a signal shut the context down: what the last tick saw
             return t.profiles, t.type_hash
+        self._note_publishers(t, infos)
         profiles = [bagmeta.qos(i.qos_profile) for i in infos if i.topic_type == t.type_name]
         hashes = [str(i.topic_type_hash) for i in infos if i.topic_type == t.type_name]
         return profiles, next((h for h in hashes if h != "INVALID"), "")
+
+    def _note_publishers(self, t: _Topic, infos: list[TopicEndpointInfo]) -> None:
+        """Who, besides the run's nodes, publishes on t: message info carries no publisher GID here
+        (rsw_graph.origin), so the graph's endpoints are the only names foreign messages can get.
+
+        rmw learns an endpoint before the name of its node, so an endpoint seen nameless may be one of
+        the run's own: it is listed only if it stayed nameless over two looks and no endpoint of its
+        participant (GID prefix) ever showed one of the run's node names.
+        """
+        ns = self.get_namespace()
+        for i in infos:
+            raw = bytes(i.endpoint_gid)[:16]
+            gid = ".".join(f"{b:02x}" for b in raw)
+            if i.node_namespace == ns and i.node_name in OWN_NODES:
+                self._own_prefixes.add(raw[:12])
+                t.foreign_publishers.pop(gid, None)
+                continue
+            q = i.qos_profile
+            entry = runinfo.ForeignPublisher(node=f"{i.node_namespace.rstrip('/')}/{i.node_name}", gid=gid,
+                                             reliability=q.reliability.name.lower(),
+                                             durability=q.durability.name.lower())
+            nameless = i.node_namespace.startswith(UNKNOWN)
+            looks = t.nameless_looks.get(gid, 0) + 1 if nameless else 0
+            t.nameless_looks[gid] = looks
+            if gid not in t.foreign_publishers or not nameless:
+                t.foreign_publishers[gid] = entry
+
+    def _listed_publishers(self, t: _Topic) -> list[runinfo.ForeignPublisher]:
+        out = []
+        for gid, entry in t.foreign_publishers.items():
+            raw = bytes(int(b, 16) for b in gid.split("."))
+            if entry["node"].startswith(UNKNOWN) and (t.nameless_looks.get(gid, 0) < 2
+                                                      or raw[:12] in self._own_prefixes):
+                continue
+            out.append(entry)
+        return out
 
     def _channel(self, t: _Topic) -> int:
         if t.channel is None:
@@ -406,9 +452,12 @@ class RecorderNode(LoopNode):
         if self.closed:
             return
         now = time.monotonic()
+        self._ticks += 1
         for t in self._topics.values():
             if t.channel is None:  # remembered for close(), which may run after the context is gone
                 t.profiles, t.type_hash = self._offers(t)
+            elif self._ticks % PUBLISHER_POLL_TICKS == 0:
+                self._offers(t)  # notes foreign publishers
             self._adapt(t)
             if t.catch_all is not None:
                 self._settle(t, now - DEDUP_S)
@@ -429,6 +478,8 @@ class RecorderNode(LoopNode):
         for t in self._topics.values():
             self._settle(t, float("inf"))
             self._channel(t)  # every topic has a channel, with or without messages
+            if t.foreign:
+                self._offers(t)  # the last look at who sent them (nothing once the context is gone)
         complete = self.complete()
         steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t != topics.STATE)
         result = runinfo.RunResult(complete=complete, steps_recorded=steps_recorded,
@@ -438,6 +489,9 @@ class RecorderNode(LoopNode):
         foreign = {t.full: t.foreign for t in self._topics.values() if t.foreign}
         if foreign:
             result["foreign"] = foreign
+        pubs = {t.full: listed for t in self._topics.values() if (listed := self._listed_publishers(t))}
+        if pubs:
+            result["foreign_publishers"] = pubs
         raw = runinfo.encode(result)
         try:
             self._writer.add_metadata(runinfo.RESULT_RECORD, raw)

@@ -49,6 +49,15 @@ class RunInfo(TypedDict, total=False):
     namespace: str
 
 
+class ForeignPublisher(TypedDict):
+    """A publisher on a recorded topic that is not one of the run's nodes, as the graph showed it."""
+
+    node: str  # its node's full name, e.g. /rsw/rogue_peer
+    gid: str  # the DDS endpoint's GID, dotted hex (its writer's GUID)
+    reliability: str
+    durability: str
+
+
 class RunResult(TypedDict, total=False):
     """`rsw_result`: written when the recording is finalized (and by `rsw recover`).
 
@@ -58,6 +67,8 @@ class RunResult(TypedDict, total=False):
         counts: messages written per topic.
         error: why the recorder stopped before the run completed (disk full), when it did.
         foreign: messages per topic that were not the run's own (rsw_graph.origin), recorded apart.
+        foreign_publishers: per topic, the publishers the recorder saw in the graph that are not the
+            run's nodes (polled once a second, so a peer that came and went in between is missing).
         recovered, recovered_from, original_result: set by `rsw recover` on a rewritten file.
     """
 
@@ -66,6 +77,7 @@ class RunResult(TypedDict, total=False):
     counts: dict[str, int]
     error: str
     foreign: dict[str, int]
+    foreign_publishers: dict[str, list[ForeignPublisher]]
     recovered: bool
     recovered_from: str
     original_result: Any
