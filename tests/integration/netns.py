@@ -32,21 +32,30 @@ def hosts(roles: list[str], subnet: int) -> Iterator[dict[str, tuple[str, str]]]
     made = [bridge_ns]
     out: dict[str, tuple[str, str]] = {}
     try:
-        ip("-n", bridge_ns, "link", "add", "br0", "type", "bridge")
-        ip("-n", bridge_ns, "link", "set", "br0", "up")
-        for i, role in enumerate(roles, start=1):
-            ns, addr = f"rswh{i}{tag}", f"10.231.{subnet}.{i}"
-            ip("netns", "add", ns)
-            made.append(ns)
-            ip("-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}", "netns", bridge_ns)
-            ip("-n", bridge_ns, "link", "set", f"p{i}", "master", "br0")
-            ip("-n", bridge_ns, "link", "set", f"p{i}", "up")
-            ip("-n", ns, "addr", "add", f"{addr}/24", "dev", "eth0")
-            ip("-n", ns, "link", "set", "eth0", "up")
-            ip("-n", ns, "link", "set", "lo", "up")
-            ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")  # DDS discovery multicast
-            out[role] = (ns, addr)
+        try:
+            _build(bridge_ns, tag, roles, subnet, made, out)
+        except subprocess.CalledProcessError as exc:  # no bridge or veth support here: no hosts either
+            raise Forbidden(f"{' '.join(exc.cmd)} failed: {exc.stderr.strip()}") from None
         yield out
     finally:
         for ns in reversed(made):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def _build(bridge_ns: str, tag: str, roles: list[str], subnet: int, made: list[str],
+           out: dict[str, tuple[str, str]]) -> None:
+    """The bridge, and per role a namespace with a veth pair on it, an address and multicast route."""
+    ip("-n", bridge_ns, "link", "add", "br0", "type", "bridge")
+    ip("-n", bridge_ns, "link", "set", "br0", "up")
+    for i, role in enumerate(roles, start=1):
+        ns, addr = f"rswh{i}{tag}", f"10.231.{subnet}.{i}"
+        ip("netns", "add", ns)
+        made.append(ns)
+        ip("-n", ns, "link", "add", "eth0", "type", "veth", "peer", "name", f"p{i}", "netns", bridge_ns)
+        ip("-n", bridge_ns, "link", "set", f"p{i}", "master", "br0")
+        ip("-n", bridge_ns, "link", "set", f"p{i}", "up")
+        ip("-n", ns, "addr", "add", f"{addr}/24", "dev", "eth0")
+        ip("-n", ns, "link", "set", "eth0", "up")
+        ip("-n", ns, "link", "set", "lo", "up")
+        ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")  # DDS discovery multicast
+        out[role] = (ns, addr)

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -58,7 +59,8 @@ def _hosts() -> Iterator[tuple[dict[str, list[str]], dict[str, str]]]:
         with netns.hosts(roles, subnet=9) as made:
             yield ({r: ["ip", "netns", "exec", ns] for r, (ns, _a) in made.items()},
                    {r: addr for r, (_ns, addr) in made.items()})
-    except netns.Forbidden:
+    except netns.Forbidden as exc:
+        warnings.warn(f"network namespaces forbidden here ({exc}): the cluster runs on localhost", stacklevel=1)
         yield {r: [] for r in roles}, dict.fromkeys(roles, "127.0.0.1")
 
 
