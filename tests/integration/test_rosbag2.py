@@ -282,7 +282,15 @@ def test_best_effort_rogue_is_recorded_without_duplicating_the_loop(runs: dict[s
     g = arrays(msgs)
     assert np.array_equal(g["x"], ref.x[0]) and np.array_equal(g["u"], ref.u[0])
     js = runs["be_json"]
-    assert js["complete"] and js["foreign_messages"]["/rsw/controller/measurement"] == len(rogue)
+    counted = js["foreign_messages"]["/rsw/controller/measurement"]
+    assert js["complete"] and counted >= len(rogue)
+    if counted > len(rogue):  # the rest went beyond the recorder's per-topic cap: counted, not written
+        from rsw_bringup.recorder import FOREIGN_BYTES_CAP
+
+        with open(runs["be"], "rb") as f:
+            found = make_reader(f).iter_messages(topics=["/rsw/controller/measurement"])
+            written = sum(len(m.data) for _s, ch, m in found if ch.metadata.get("rsw_origin") == "foreign")
+        assert FOREIGN_BYTES_CAP - 4096 < written <= FOREIGN_BYTES_CAP, (written, counted, len(rogue))
     # The loop's reliable readers never matched it: nothing was rejected, so no diagnostics.
     assert js["topics"]["/rsw/diagnostics"] == 0
     chans = {c.topic: c for c in summary.channels.values()}

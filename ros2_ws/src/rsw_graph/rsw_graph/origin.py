@@ -59,13 +59,41 @@ def zero_padding(data: bytes, kinds: list[str]) -> bytes | None:
     of an own message the same as a plain publish's, so files stay reproducible.
     """
     order = _order(data)
-    buf = bytearray(data)
-    pos = _LEN_AT + 4 + int.from_bytes(buf[_LEN_AT:_LEN_AT + 4], order)  # type: ignore[arg-type]
+    key = (tuple(kinds), len(data), int.from_bytes(data[_LEN_AT:_LEN_AT + 4], order), order)  # type: ignore[arg-type]
+    plan = _PLANS.get(key)
+    if plan is None or not all(int.from_bytes(data[p:p + 4], order) == n for p, n in plan[0]):  # type: ignore[arg-type]
+        plan = _plan(data, kinds, order)
+        if plan is None:
+            return None
+        if len(_PLANS) < MAX_PLANS:
+            _PLANS[key] = plan
+    _checks, pads, end = plan
+    buf = bytearray(data[:end])
+    for lo, hi in pads:
+        buf[lo:hi] = bytes(hi - lo)
+    # The content ends at `end` (serialize_message may report a few bytes more); DDS pads to 4.
+    return bytes(buf) + bytes(-end % 4)
+
+
+# Where a message's padding lies depends only on its type, its frame_id's length and its sequences'
+# lengths, so the walk below runs once per such shape (a loop topic has one or two) and each message
+# then only has its sequence lengths compared: about 7 µs per message became about 1 (issue 15).
+_Plan = tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...], int]  # length checks, pads, end
+_PLANS: dict[tuple[tuple[str, ...], int, int, str], _Plan] = {}
+MAX_PLANS = 4096  # a peer cannot grow the cache without bound (own messages only reach it)
+
+
+def _plan(data: bytes, kinds: list[str], order: str) -> _Plan | None:
+    """The walk over the fields: where each sequence's length sits (and its value), where padding is."""
+    pos = _LEN_AT + 4 + int.from_bytes(data[_LEN_AT:_LEN_AT + 4], order)  # type: ignore[arg-type]
+    checks: list[tuple[int, int]] = []
+    pads: list[tuple[int, int]] = []
 
     def align(n: int) -> None:
         nonlocal pos
         pad = (-(pos - 4)) % n
-        buf[pos:pos + pad] = bytes(pad)
+        if pad:
+            pads.append((pos, pos + pad))
         pos += pad
 
     for kind in kinds:
@@ -75,7 +103,8 @@ def zero_padding(data: bytes, kinds: list[str]) -> bytes | None:
             return None
         if seq:
             align(4)
-            n = int.from_bytes(buf[pos:pos + 4], order)  # type: ignore[arg-type]
+            n = int.from_bytes(data[pos:pos + 4], order)  # type: ignore[arg-type]
+            checks.append((pos, n))
             pos += 4
             if n:
                 align(size)
@@ -83,10 +112,9 @@ def zero_padding(data: bytes, kinds: list[str]) -> bytes | None:
         else:
             align(size)
             pos += size
-        if pos > len(buf):
+        if pos > len(data):
             return None
-    # The content ends at pos (serialize_message may report a few bytes more); DDS pads to 4.
-    return bytes(buf[:pos]) + bytes(-pos % 4)
+    return tuple(checks), tuple(pads), pos
 
 
 def _order(data: bytes) -> str:
