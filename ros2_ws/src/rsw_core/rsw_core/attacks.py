@@ -38,6 +38,7 @@ class AttackDraws:
     radius: Array  # (..., N) radial fraction U^(1/n_x) of a uniform draw in the unit ball
 
     def at(self, k: int) -> tuple[Array, Array, Array]:
+        """Step k's (uniform (..., 2), direction (..., n_x), radius (...)) for every run."""
         return self.uniform[..., k, :], self.direction[..., k, :], self.radius[..., k]
 
 
@@ -52,6 +53,7 @@ def _draw_into(g: np.random.Generator, uniform: Array, direction: Array, radius:
 
 
 def draw(seed: int, run_index: int, steps: int, n_x: int) -> AttackDraws:
+    """One run's draws (steps, ...) from its own attack stream: the node and the batch draw the same."""
     d = AttackDraws(np.empty((steps, 2)), np.empty((steps, n_x)), np.empty(steps))
     _draw_into(stream(seed, run_index, Stream.ATTACK), d.uniform, d.direction, d.radius)
     return d
@@ -159,6 +161,8 @@ def deception_value(spec: AttackSpec, x: Array, direction: Array, radius: Array)
 
 @dataclass(frozen=True)
 class ChannelOutput:
+    """One step of the attacked channel, each field of batch shape (x_a, measured: (..., n_x))."""
+
     alpha: BoolArray  # deception attempted
     beta: BoolArray  # packet dropped
     x_a: Array  # injected value (meaningful where alpha)
@@ -187,6 +191,10 @@ class Attacker:
         self.deception: DeceptionProcess = attack_models.DECEPTION_MODELS[sc.attack.deception.model].process(sc, batch)
 
     def step(self, k: int, x: Array, sigma: np.ndarray) -> ChannelOutput:
+        """Step k of the channel: beta from the DoS process, then alpha and x_a from the deception.
+
+        x: (batch, n_x) true state; sigma: (batch) 1-based mode in the packet.
+        """
         uniform, direction, radius = self.draws.at(k)
         beta = np.asarray(self.dos.step(k, sigma, uniform))
         alpha, x_a = self.deception.step(k, x, sigma, uniform, direction, radius)

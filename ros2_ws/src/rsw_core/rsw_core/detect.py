@@ -73,17 +73,19 @@ class ResidualModel:
         return cls(sc.A, sc.B, sc.noise.process, sc.noise.measurement)
 
     def predict(self, y_prev: Array, u_prev: Array, q: np.ndarray) -> Array:
-        """A_q y(k-1) + B_q u(k-1)."""
+        """A_q y(k-1) + B_q u(k-1), (batch, n_x), from y_prev (batch, n_x), u_prev (batch, n_u), 1-based q."""
         idx = np.asarray(q) - 1
         return matvec(self.A[idx], y_prev) + matvec(self.B[idx], u_prev)
 
     def distance(self, r: Array, q: np.ndarray, p: np.ndarray) -> Array:
-        """z = r^T Sigma(q, p)^-1 r = ||Sigma^-1/2 r||^2."""
+        """z = r^T Sigma(q, p)^-1 r = ||Sigma^-1/2 r||^2, shape batch, for r (batch, n_x) and 1-based modes."""
         return np.asarray(sqnorm(matvec(self.white[np.asarray(q) - 1, np.asarray(p) - 1], r)))
 
 
 @dataclass
 class ResidualState:
+    """What the residual needs from the previous slot, per run of the batch."""
+
     y_prev: Array  # (batch, n_x) the last delivered packet's value
     u_prev: Array  # (batch, n_u) the control applied after it
     q_prev: np.ndarray  # (batch) its mode
@@ -91,13 +93,17 @@ class ResidualState:
 
 
 def residual_initial(batch: tuple[int, ...], n_x: int, n_u: int) -> ResidualState:
+    """No packet yet: zeros of shapes (*batch, n_x) and (*batch, n_u), mode 1, nothing to test."""
     return ResidualState(np.zeros((*batch, n_x)), np.zeros((*batch, n_u)), np.ones(batch, dtype=np.int64),
                          np.zeros(batch, dtype=bool))
 
 
 def residual_step(model: ResidualModel, st: ResidualState, delivered: np.ndarray, y: Array,
                   mode: np.ndarray) -> tuple[Array, np.ndarray, Array]:
-    """(z(k), tested(k), r(k)) for slot k's packet; call `residual_control` with u(k) afterwards."""
+    """(z(k), tested(k), r(k)) of shapes batch, batch, (batch, n_x) for slot k's packet.
+
+    Call `residual_control` with u(k) afterwards.
+    """
     delivered = np.asarray(delivered, dtype=bool)
     tested = st.have & delivered
     q = np.where(tested, st.q_prev, 1)
@@ -111,6 +117,7 @@ def residual_step(model: ResidualModel, st: ResidualState, delivered: np.ndarray
 
 
 def residual_control(st: ResidualState, u: Array) -> None:
+    """Record u(k) (batch, n_u), the control applied after slot k's packet."""
     st.u_prev = np.asarray(u, dtype=np.float64)
 
 
@@ -121,12 +128,18 @@ class Detector(Protocol):
     """One test on the normalized residual z(k); threshold in the statistic's own units."""
 
     @property
-    def name(self) -> str: ...
+    def name(self) -> str:
+        """The DETECTORS name (scenario detector.kind, ``rsw detect`` choice)."""
+        ...
 
     @property
-    def threshold(self) -> float: ...
+    def threshold(self) -> float:
+        """The alarm threshold, in the statistic's units."""
+        ...
 
-    def initial(self, batch: tuple[int, ...]) -> Any: ...
+    def initial(self, batch: tuple[int, ...]) -> Any:
+        """The statistic's state before any test, for batch shape ``batch``."""
+        ...
 
     def step(self, state: Any, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
         """(state, statistic, defined, alarm): alarm where defined and statistic > threshold."""
@@ -145,17 +158,22 @@ class Chi2:
     name: str = "chi2"
 
     def initial(self, batch: tuple[int, ...]) -> Any:
+        """No state: the static test looks at z(k) alone."""
         return None
 
     def step(self, state: Any, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+        """The statistic is z itself, defined wherever the step was tested."""
         return None, z, tested, tested & (z > self.threshold)
 
     def budget(self, state: Any) -> Array:
+        """The threshold: any z up to it passes."""
         return np.asarray(self.threshold)
 
 
 @dataclass
 class WindowState:
+    """The windowed test's ring of tested z's and how many it holds."""
+
     ring: Array  # (window, batch) the last tested z's, oldest first
     count: np.ndarray  # (batch) tests so far (capped at window)
 
@@ -169,9 +187,11 @@ class WindowChi2:
     name: str = "window_chi2"
 
     def initial(self, batch: tuple[int, ...]) -> WindowState:
+        """An empty ring (window, *batch) and no tests."""
         return WindowState(np.zeros((self.window, *batch)), np.zeros(batch, dtype=np.int64))
 
     def step(self, state: WindowState, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+        """Push z where tested; defined once the ring is full (sum of the last `window` tested z)."""
         shifted = np.concatenate([state.ring[1:], np.asarray(z)[None]], axis=0)
         state.ring = np.where(tested, shifted, state.ring)
         state.count = np.where(tested, np.minimum(state.count + 1, self.window), state.count)
@@ -182,6 +202,7 @@ class WindowChi2:
         return state, total, defined, defined & (total > self.threshold)
 
     def budget(self, state: WindowState) -> Array:
+        """Threshold minus the window's newest window-1 z's (inf until the ring fills)."""
         rest = state.ring[1]
         for i in range(2, self.window):
             rest = rest + state.ring[i]
@@ -200,18 +221,22 @@ class Cusum:
     name: str = "cusum"
 
     def initial(self, batch: tuple[int, ...]) -> Array:
+        """S = 0, shape batch."""
         return np.zeros(batch)
 
     def step(self, state: Array, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+        """S(k) = max(0, S + z - bias) where tested; the returned state restarts at 0 after an alarm."""
         s = np.where(tested, np.maximum(0.0, state + z - self.bias), state)
         alarm = tested & (s > self.threshold)
         return np.where(alarm, 0.0, s), s, tested, alarm
 
     def budget(self, state: Array) -> Array:
+        """threshold + bias - S: the largest z that keeps S at or below the threshold."""
         return np.asarray(self.threshold + self.bias - state)
 
 
 def make(name: str, threshold: float, n_x: int, window: int = DEFAULT_WINDOW, bias: float | None = None) -> Detector:
+    """The detector named ``name`` (DETECTORS); cusum's bias defaults to cusum_bias(n_x)."""
     if name == "chi2":
         return Chi2(threshold)
     if name == "window_chi2":
@@ -248,6 +273,7 @@ def residuals(model: ResidualModel, delivered: np.ndarray, received: Array, mode
 
 
 def run(det: Detector, z: Array, tested: np.ndarray) -> Trace:
+    """The detector over (R, N) z and tested, slot by slot: the Trace of its statistic and alarms."""
     R, N = z.shape
     state = det.initial((R,))
     stat, defined, alarm = np.zeros((N, R)), np.zeros((N, R), dtype=bool), np.zeros((N, R), dtype=bool)

@@ -87,6 +87,7 @@ def expected_next(P: Array, A: Array, B: Array, K: Array, alpha: float, beta: fl
 
 
 def spectral_radii(A: Array, B: Array, K: Array) -> list[float]:
+    """rho(A_p + B_p K_p) per mode: Theorem 1 assumes every closed loop is Schur (< 1)."""
     return [float(max(abs(np.linalg.eigvals(A[p] + B[p] @ K[p])))) for p in range(A.shape[0])]
 
 
@@ -194,6 +195,7 @@ class LMIProblem:
         return {**self.variables, "eps": self.eps}
 
     def weights(self) -> dict[str, Any]:
+        """What ``build`` takes as ``w``: the DPP Parameters and the fixed numeric weights."""
         return {**self.params, **self.fixed}
 
     def compile(self, drop: Sequence[str] = (), relax: bool = False) -> cp.Problem:
@@ -219,6 +221,7 @@ class LMIProblem:
         return cp.Problem(cp.Minimize(self.eps) if self.eps is not None else cp.Minimize(0), cons)
 
     def set_weights(self, values: Mapping[str, float]) -> None:
+        """Set every DPP Parameter from ``values`` (keys of ``params``) before a solve."""
         for k, par in self.params.items():
             par.value = values[k]
 
@@ -306,6 +309,7 @@ class Result:
     params: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
+        """The JSON-ready result: matrices as nested lists, ``figures`` merged at the top level."""
         def mats(ms: list[Array] | None) -> list[Any] | None:
             return None if ms is None else [np.asarray(m).tolist() for m in ms]
 
@@ -1000,6 +1004,7 @@ def theorem3(sc: Scenario, lam: float, mu: float, mu1: float, mu2: float, rho_s:
 
 
 def design(sc: Scenario, theorem: int = 1, corollary: int | None = None, **kw: Any) -> Result:
+    """Dispatch to theorem1 (or a corollary), theorem2 or theorem3; drops keywords that theorem does not take."""
     if corollary is not None:
         if corollary not in (1, 2, 3):
             raise ScenarioError("corollary", f"must be 1, 2 or 3, got {corollary}")

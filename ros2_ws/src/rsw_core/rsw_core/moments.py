@@ -189,6 +189,7 @@ class Chain:
 
     @property
     def size(self) -> int:
+        """D, the number of unknowns (J d^2)."""
         return int(self.v0.shape[0])
 
 
@@ -361,10 +362,12 @@ class SteadyState:
 
     @property
     def sup_ms_xtilde(self) -> float:
+        """max over the period of E||xtilde||^2 (inf when not mean-square stable)."""
         return math.inf if self.ms_xtilde is None else float(self.ms_xtilde.max())
 
     @property
     def sup_ms_x(self) -> float:
+        """max over the period of E||x||^2 (inf when not mean-square stable)."""
         return math.inf if self.ms_x is None else float(self.ms_x.max())
 
 

@@ -35,6 +35,8 @@ ALARM_NAMES = {ALARM_DOS: "dos_rate", ALARM_DECEPTION: "deception_rate", ALARM_B
 
 @dataclass(frozen=True)
 class MonitorSpec:
+    """The monitor's settings: the design rates its alarms test against and the intervals' z."""
+
     design_alpha: float  # deception rate among delivered packets the controller was designed for
     design_beta: float  # DoS rate the controller was designed for
     bound: float  # deception bound on ||x_a||
@@ -100,6 +102,7 @@ class MonitorStatus:
     window_tested: IntArray
 
     def alarm_evidence(self, spec: MonitorSpec, kind: int) -> tuple[Array, Array, Array, float]:
+        """See ``alarm_details``: (estimate, low, high, design) behind alarm ``kind``."""
         return alarm_details(spec, self, kind)
 
 
@@ -145,7 +148,7 @@ def _wilson(ops: _Ops, prepared: tuple[Any, Any, Any, Any, Any], z: Any, with_hi
 
 
 def wilson(successes: np.ndarray, n: np.ndarray, z: float | Array) -> tuple[Array, Array]:
-    """Wilson score interval of successes/n; it stays inside [0, 1] and is sane for p = 0 or 1."""
+    """(low, high) Wilson score interval of successes/n (same shapes); inside [0, 1], sane for p = 0 or 1."""
     low, high = _wilson(BATCH, _prepare(BATCH, successes, n), z)
     return low, high
 
@@ -169,6 +172,7 @@ def _over(spec: MonitorSpec, s: np.ndarray, n: np.ndarray, design: float) -> np.
 
 
 def initial(spec: MonitorSpec, n_x: int, batch_shape: tuple[int, ...] = ()) -> MonitorState:
+    """The state before slot 0: Python scalars for batch_shape () (the node), arrays otherwise."""
     if batch_shape == ():
         return MonitorState(pred=(0.0,) * n_x, have=False, verified=False, slots=0, lost=0, tested=0, flagged=0,
                             beyond=0, ring_lost=[False] * spec.window, ring_tested=[False] * spec.window,
@@ -225,7 +229,8 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[Any], B: Array | l
          mode: Any, u: Any) -> tuple[MonitorState, MonitorStatus]:
     """Judge step k's packet against the prediction, update the counts and predict step k+1.
 
-    Batch shape () (the node: scalars, A and B may be given as nested lists) or (R,) (arrays).
+    Batch shape () (the node: scalars, A and B may be given as nested lists) or (R,) (arrays):
+    A (m, n_x, n_x), B (m, n_x, n_u), y (*batch, n_x) as received, u (*batch, n_u), mode 1-based.
     """
     d: Any
     y_c: list[Any]

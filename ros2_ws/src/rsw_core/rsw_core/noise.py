@@ -27,6 +27,7 @@ class NoiseSpec:
 
     @property
     def active(self) -> bool:
+        """Whether any noise is drawn at all."""
         return self.process is not None or self.measurement is not None
 
     def __eq__(self, other: object) -> bool:
@@ -64,12 +65,14 @@ def _draw_into(g: np.random.Generator, w: Array, v: Array) -> None:
 
 
 def draw(seed: int, run_index: int, steps: int, n_x: int) -> NoiseDraws:
+    """One run's standard normals (steps, n_x) for w and v from its own noise stream."""
     d = NoiseDraws(np.empty((steps, n_x)), np.empty((steps, n_x)))
     _draw_into(stream(seed, run_index, Stream.NOISE), d.w, d.v)
     return d
 
 
 def draw_batch(seed: int, runs: int, steps: int, n_x: int, first_run: int = 0) -> NoiseDraws:
+    """Every run's `draw`, (runs, steps, n_x), written in place."""
     d = NoiseDraws(np.empty((runs, steps, n_x)), np.empty((runs, steps, n_x)))
     for r in range(runs):
         _draw_into(stream(seed, first_run + r, Stream.NOISE), d.w[r], d.v[r])

@@ -8,6 +8,7 @@ from rsw_core.linalg import Array, matvec
 
 
 def step(A: Array, B: Array, sigma: np.ndarray, x: Array, u: Array, w: Array | None = None) -> Array:
+    """x(k+1) (..., n_x) from x(k) (..., n_x), u(k) (..., n_u) and the 1-based mode sigma(k) (...)."""
     idx = np.asarray(sigma) - 1
     nxt = matvec(A[idx], x) + matvec(B[idx], u)
     return nxt if w is None else nxt + w

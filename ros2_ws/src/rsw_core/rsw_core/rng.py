@@ -13,6 +13,8 @@ import numpy as np
 
 
 class Stream(IntEnum):
+    """The purpose of a stream: one independent sequence per consumer of randomness."""
+
     ATTACK = 1
     SWITCHING = 2
     NOISE = 3  # process and measurement noise (rsw_core.noise)
@@ -20,4 +22,5 @@ class Stream(IntEnum):
 
 
 def stream(seed: int, run_index: int, purpose: Stream) -> np.random.Generator:
+    """The generator of (seed, run_index, purpose); the same triple always gives the same draws."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, run_index, int(purpose)])))

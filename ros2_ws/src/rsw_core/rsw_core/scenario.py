@@ -40,6 +40,8 @@ MAX_STEPS = 10_000_000
 
 @dataclass(frozen=True)
 class AttackSpec:
+    """The attack section: Bernoulli rates (probabilities per step), the deception bound, the models."""
+
     alpha_bar: float
     beta_bar: float
     gamma: float
@@ -55,11 +57,14 @@ class AttackSpec:
 
     @property
     def bound(self) -> float:
+        """The deception bound on ||x_a|| in force: gamma, or gamma^2 under bound_form gamma_squared."""
         return self.gamma if self.bound_form == "gamma" else self.gamma**2
 
 
 @dataclass(frozen=True)
 class SwitchingSpec:
+    """The switching section: law (time, state, mixed), kind, dwell [steps], 1-based initial mode."""
+
     law: str = "time"
     kind: str = "periodic"
     dwell: int = 10
@@ -100,6 +105,8 @@ class DetectorParams:
 
 @dataclass(frozen=True)
 class DesignSpec:
+    """The design section: decay rate rho_s, growth rate rho_u (per step), jump bound mu, design rates."""
+
     rho_s: float | None = None
     rho_u: float | None = None
     mu: float | None = None
@@ -110,6 +117,8 @@ class DesignSpec:
 
 @dataclass(frozen=True)
 class Scenario:
+    """One validated scenario: system, gains, attack, switching and run length (steps, sample_time [s])."""
+
     name: str
     A: Array  # (m, n_x, n_x)
     B: Array  # (m, n_x, n_u)
@@ -170,17 +179,21 @@ class Scenario:
 
     @property
     def n_modes(self) -> int:
+        """m, the number of modes."""
         return int(self.A.shape[0])
 
     @property
     def n_x(self) -> int:
+        """n_x, the state dimension."""
         return int(self.A.shape[1])
 
     @property
     def n_u(self) -> int:
+        """n_u, the input dimension."""
         return int(self.B.shape[2])
 
     def with_overrides(self, steps: int | None = None, seed: int | None = None, law: str | None = None) -> Scenario:
+        """A copy with steps, seed or switching law replaced, validated again."""
         data = self.to_dict()
         if law is not None:
             data["switching"]["law"] = law
@@ -191,6 +204,7 @@ class Scenario:
         return from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
+        """The scenario as its YAML file would hold it (from_dict(to_dict()) gives it back)."""
         attack: dict[str, Any] = {
             "alpha_bar": self.attack.alpha_bar,
             "beta_bar": self.attack.beta_bar,
@@ -251,6 +265,7 @@ class Scenario:
         return out
 
     def to_yaml(self) -> str:
+        """``to_dict`` as YAML, in the file's key order."""
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
 
 
@@ -263,6 +278,7 @@ _STATED = {"tau_d_star", "epsilon", "psi", "ell"}
 
 
 def from_dict(data: Any) -> Scenario:
+    """Validate parsed YAML (untyped) into a Scenario; a ScenarioError names the first bad field."""
     d = _keys(data, "", _TOP, {"system", "controller", "attack", "x0", "steps"})
     name = d.get("name", "scenario")
     if not isinstance(name, str) or not name or any(c in name for c in "/\\ \t\n"):
@@ -425,6 +441,7 @@ def _noise(data: Any, m: int, n_x: int) -> NoiseSpec:
 
 
 def builtin_names() -> list[str]:
+    """The built-in scenarios' names (rsw_core/builtin/*.yaml)."""
     root = resources.files("rsw_core") / "builtin"
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
 
@@ -446,6 +463,7 @@ def load(spec: str) -> Scenario:
 
 
 def from_text(text: str, source: str = "<text>") -> Scenario:
+    """Parse and validate a scenario's YAML text; ``source`` names it in errors."""
     if not text.strip():
         raise ScenarioError("<file>", f"{source} is empty")
     try:

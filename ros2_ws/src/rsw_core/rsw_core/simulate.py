@@ -18,6 +18,8 @@ from rsw_core.scenario import Scenario
 
 @dataclass(frozen=True)
 class Trajectories:
+    """R runs x N steps of the loop; the shapes are per field, N+1 for what exists at k = N too."""
+
     x: Array  # (R, N+1, n_x)
     sigma: np.ndarray  # (R, N+1) plant mode, 1-based
     sigma_bar: np.ndarray  # (R, N) controller mode
@@ -67,6 +69,7 @@ class Trajectories:
 
 def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | None = None,
              first_run: int = 0) -> Trajectories:
+    """R = ``runs`` runs (first_run, first_run + 1, ...) of ``steps`` steps: run r equals the graph's run r."""
     n_steps = sc.steps if steps is None else steps
     s = sc.seed if seed is None else seed
     R, n, m = runs, sc.n_x, sc.n_u

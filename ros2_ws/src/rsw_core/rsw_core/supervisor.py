@@ -29,6 +29,8 @@ from rsw_core.linalg import Array, quad, sqnorm
 
 @dataclass(frozen=True)
 class SupervisorSpec:
+    """The supervisor's law, Q_p (m, n_x, n_x), mu, dwells tau_d1, tau_d2 [steps] and ||x|| threshold."""
+
     law: str  # "state" or "mixed"
     Q: Array  # (m, n_x, n_x)
     mu: float
@@ -39,12 +41,15 @@ class SupervisorSpec:
 
 @dataclass
 class SupervisorState:
+    """Mode, strategy and last switch step, each int64 of batch shape."""
+
     mode: np.ndarray  # int64, batch shape
     strategy: np.ndarray  # int64: 1 or 2
     k_s: np.ndarray  # int64: last mode switch
 
 
 def initial(spec: SupervisorSpec, mode0: int, shape: tuple[int, ...]) -> SupervisorState:
+    """Step 0: mode0 everywhere, strategy 2 under the state law and 1 under the mixed law."""
     s0 = 2 if spec.law == "state" else 1
     return SupervisorState(mode=np.full(shape, mode0, np.int64), strategy=np.full(shape, s0, np.int64),
                            k_s=np.zeros(shape, np.int64))

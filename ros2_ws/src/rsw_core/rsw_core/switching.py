@@ -38,6 +38,7 @@ def time_schedule(spec: SwitchingSpec, n_modes: int, steps: int, seed: int, run_
 
 def time_schedule_batch(spec: SwitchingSpec, n_modes: int, steps: int, seed: int, runs: int,
                         first_run: int = 0) -> IntArray:
+    """(runs, steps+1) sigma: periodic schedules are one schedule repeated, random ones per run."""
     if spec.kind == "periodic":
         one = time_schedule(spec, n_modes, steps, seed, first_run)
         return np.broadcast_to(one, (runs, steps + 1)).copy()

@@ -32,6 +32,7 @@ class BernoulliDeception:
 
     def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
              radius: Array) -> tuple[BoolArray, Array]:
+        """(alpha(k), x_a(k)) of the DeceptionProcess contract: the Bernoulli flag and the generator's value."""
         spec = self.sc.attack
         alpha = attacks.alpha_flag(spec, uniform)
         if self.mats is not None:
@@ -51,12 +52,15 @@ class Plugin(Nominal):
     summary = "the paper's i.i.d. false data at rate attack.alpha_bar, ||x_a|| within the bound (the default)"
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> BernoulliDeceptionParams:
+        """No keys to validate: the rate and the value come from the attack section."""
         return BernoulliDeceptionParams()
 
     def note(self, attack: AttackSpec) -> str:
+        """The paper's own model needs no note."""
         return ""
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> BernoulliDeception:
+        """The Bernoulli deception of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return BernoulliDeception(sc, batch)
 
 

@@ -30,6 +30,7 @@ class BernoulliDos:
         self.spec = sc.attack
 
     def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
+        """beta(k), shape batch: the Bernoulli drop of the DosProcess contract."""
         return attacks.beta_flag(self.spec, uniform)
 
 
@@ -45,12 +46,15 @@ class Plugin(Nominal):
     summary = "the paper's i.i.d. drops at rate attack.beta_bar (the default)"
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> BernoulliDosParams:
+        """No keys to validate: the rate is attack.beta_bar."""
         return BernoulliDosParams()
 
     def note(self, attack: AttackSpec) -> str:
+        """The paper's own model needs no note."""
         return ""
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> BernoulliDos:
+        """The Bernoulli DoS of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return BernoulliDos(sc, batch)
 
 

@@ -64,6 +64,7 @@ class BudgetedDos:
         self.prev_sigma: np.ndarray | None = None
 
     def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
+        """beta(k), shape batch: start an interval where triggered and the window's budgets allow it."""
         d, slot = self.d, k % self.W
         sigma = np.asarray(sigma)
         # Counts over steps k-W+1 .. k-1: drop what step k-W left in this slot.
@@ -103,6 +104,7 @@ class Plugin:
                "window steps, started after each mode switch or at random")
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> BudgetedParams:
+        """Check the budgets against the window (all in steps); start_prob only with placement random."""
         window = integer(block["window"], f"{where}.window", 1, 1_000_000)
         max_steps = integer(block["max_steps"], f"{where}.max_steps", 0, window)
         spec = BudgetedParams(window=window,
@@ -120,11 +122,13 @@ class Plugin:
         return spec
 
     def note(self, attack: AttackSpec) -> str:
+        """The budget in words, for ``rsw design``."""
         p = attack.dos
         assert isinstance(p, BudgetedParams)
         return f"budgeted DoS (at most {p.max_steps} of any {p.window} steps)"
 
     def twin_rate(self, params: Params, nominal: float, measured: float) -> tuple[float, str | None]:
+        """The measured rate: a budget has no nominal rate of its own."""
         return measured, f"Bernoulli twin at the budgeted attack's measured DoS rate {measured:.4f}"
 
     def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
@@ -136,6 +140,7 @@ class Plugin:
                                                 else c[:, -1].max())}
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> BudgetedDos:
+        """The budgeted DoS of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return BudgetedDos(sc, batch)
 
 

@@ -47,6 +47,7 @@ class GilbertElliottDos:
         self.prev = np.zeros(batch, dtype=bool)
 
     def step(self, k: int, sigma: np.ndarray, uniform: Array) -> BoolArray:
+        """beta(k), shape batch: step 0 from the stationary rate, then the two-state chain."""
         u = uniform[..., 1]
         beta = u < self.beta_bar if k == 0 else np.where(self.prev, u < self.stay, u < self.enter)
         self.prev = np.asarray(beta)
@@ -65,6 +66,7 @@ class Plugin(Nominal):
     summary = "bursty drops: a two-state Markov channel with mean rate attack.beta_bar and mean burst `burst`"
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> GilbertElliottParams:
+        """burst [steps] >= max(1, beta_bar / (1 - beta_bar)), so the entry probability is at most 1."""
         beta = ctx.beta_bar
         if beta >= 1.0:
             raise ScenarioError("attack.beta_bar", "must be < 1 with DoS model gilbert_elliott (the good state "
@@ -73,11 +75,13 @@ class Plugin(Nominal):
         return GilbertElliottParams(burst=number(block["burst"], f"{where}.burst", least))
 
     def note(self, attack: AttackSpec) -> str:
+        """Mean rate and mean burst in words, for ``rsw design``."""
         p = attack.dos
         assert isinstance(p, GilbertElliottParams)
         return f"bursty DoS (Gilbert-Elliott, mean {attack.beta_bar}, mean burst {p.burst:g})"
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> GilbertElliottDos:
+        """The Gilbert-Elliott DoS of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return GilbertElliottDos(sc, batch)
 
 

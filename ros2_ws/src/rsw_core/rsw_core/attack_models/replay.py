@@ -50,6 +50,7 @@ class ReplayDeception:
 
     def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
              radius: Array) -> tuple[BoolArray, Array]:
+        """(alpha(k), x_a(k)): record x(k) (batch, n_x) inside the window, replay it once started."""
         d = self.d
         if d.record_from <= k < d.record_from + d.window:
             self.buffer[..., k - d.record_from, :] = x
@@ -72,6 +73,7 @@ class Plugin:
     summary = "recorded true states sent again, cyclically, in place of x(k) (not bounded by gamma)"
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> ReplayParams:
+        """Steps as integers; replay starts after the recorded window and before the run ends."""
         record_from = integer(block["record_from"], f"{where}.record_from", 0)
         window = integer(block["window"], f"{where}.window", 1)
         start = integer(block["start"], f"{where}.start", record_from + window)
@@ -82,15 +84,19 @@ class Plugin:
         return ReplayParams(record_from=record_from, window=window, start=start, duration=duration)
 
     def note(self, attack: AttackSpec) -> str:
+        """Replay is not bounded by gamma: say so in ``rsw design``'s note."""
         return "replay (not bounded by gamma)"
 
     def twin_rate(self, params: Params, nominal: float, measured: float) -> tuple[float, str | None]:
+        """The measured rate: replay has no nominal rate of its own."""
         return measured, f"Bernoulli twin at the replay's measured deception rate {measured:.4f} (bounded false data)"
 
     def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
+        """No extra figures."""
         return {}
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> ReplayDeception:
+        """The replay of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return ReplayDeception(sc, batch)
 
 

@@ -87,6 +87,10 @@ class StealthyDeception:
 
     def step(self, k: int, x: Array, sigma: np.ndarray, uniform: Array, direction: Array,
              radius: Array) -> tuple[BoolArray, Array]:
+        """(alpha(k), x_a(k)): from ``start`` on, the x_a (batch, n_x) that pushes V up most.
+
+        The detector's budget caps each step's residual, so the statistic stays under the threshold.
+        """
         sc, p = self.sc, self.p
         active = k >= p.start
         x_a = x.copy()
@@ -135,6 +139,7 @@ class Plugin(Nominal):
                "pushing V up (needs noise)")
 
     def parse(self, block: Mapping[str, Any], where: str, ctx: ParseContext) -> StealthyParams:
+        """The detector's name and threshold (statistic units), start [steps] within the run; optional knobs."""
         det = choice(block["detector"], f"{where}.detector", detect.DETECTORS)
         threshold = number(block["threshold"], f"{where}.threshold", 0.0, lo_open=True)
         start = integer(block["start"], f"{where}.start", 1)
@@ -148,9 +153,11 @@ class Plugin(Nominal):
         return StealthyParams(detector=det, threshold=threshold, start=start, window=window, bias=bias, margin=margin)
 
     def note(self, attack: AttackSpec) -> str:
+        """Not Bernoulli: say so in ``rsw design``'s note."""
         return "stealthy deception (not Bernoulli: stays under a detector's threshold)"
 
     def process(self, sc: Scenario, batch: tuple[int, ...]) -> StealthyDeception:
+        """The stealthy attacker of ``sc`` for batch shape ``batch`` (() or (R,))."""
         return StealthyDeception(sc, batch)
 
 
