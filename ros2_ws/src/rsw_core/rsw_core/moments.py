@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 import numpy as np
 import scipy.sparse as sparse
@@ -446,7 +446,17 @@ def steady_state(sc: Scenario, chain: Chain | None = None) -> SteadyState:
     return SteadyState(period, radius, True, rows[:, 0], rows[:, 1], rows[:, 2:])
 
 
-def versus_psi(sc: Scenario, ss: SteadyState) -> dict[str, Any]:
+class PsiComparison(TypedDict):
+    """`versus_psi`'s figures (also merged into `analyse`'s result); None where a figure does not exist."""
+
+    psi: float | None
+    psi_source: str
+    sup_ms_xtilde: float | None
+    psi_over_sup: float | None
+    psi_holds: bool | None
+
+
+def versus_psi(sc: Scenario, ss: SteadyState) -> PsiComparison:
     """sup_k E||xtilde(k)||^2 in steady state beside psi (rsw_core.psi: the bound that applies) and psi over it."""
     from rsw_core.psi import applicable_bound
 
@@ -507,7 +517,25 @@ def analyse(sc: Scenario, steps: int | None = None, psi: float | None = None,
     return out
 
 
-def beside_mc(sc: Scenario, mc_mean: Array, mc_se: Array, quantity: str = "ms_x") -> dict[str, Any]:
+class McComparison(TypedDict):
+    """`beside_mc`'s JSON-ready comparison: only ``covered`` (and why not) when the recursion cannot describe it."""
+
+    covered: bool
+    reason: NotRequired[str]  # not covered: NotCovered's message
+    what: NotRequired[str]  # not covered: the field or feature it cannot describe
+    quantity: NotRequired[str]  # "ms_x" or "ms_xtilde": the curve compared
+    ms_x: NotRequired[list[float | None]]  # (N+1,) exact E||x(k)||^2, None where not finite
+    ms_xtilde: NotRequired[list[float | None]]  # (N+1,) exact E||xtilde(k)||^2
+    final: NotRequired[float | None]
+    mc_within_95: NotRequired[float | None]
+    max_abs_z: NotRequired[float | None]
+    # Added by stress.exact_figures over the tail of the exact curve.
+    tail_ms: NotRequired[float]
+    max_ms_in_tail: NotRequired[float]
+    bound_holds_in_mean: NotRequired[bool]
+
+
+def beside_mc(sc: Scenario, mc_mean: Array, mc_se: Array, quantity: str = "ms_x") -> McComparison:
     """The exact curve beside a Monte Carlo mean (N+1,) with standard errors (N+1,): JSON-ready.
 
     quantity: "ms_x" (E||x||^2) or "ms_xtilde" (what psi bounds) is the one compared. mc_within_95 is the

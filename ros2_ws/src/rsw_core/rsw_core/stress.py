@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, NotRequired, TypedDict
+from typing import TYPE_CHECKING, Any, NotRequired, TypedDict
 
 import numpy as np
 import yaml
@@ -24,6 +24,9 @@ from rsw_core.linalg import sqnorm
 from rsw_core.psi import Bound, applicable_bound
 from rsw_core.scenario import Scenario, ScenarioError
 from rsw_core.simulate import Trajectories, monitor_run, simulate
+
+if TYPE_CHECKING:
+    from rsw_core.moments import McComparison  # for annotations only: exact_figures imports moments lazily
 
 
 def models() -> tuple[str, ...]:
@@ -71,7 +74,7 @@ class ModelResult(TailMetrics):
     """One side of a stress study (the model, or its Bernoulli twin)."""
 
     attack: dict[str, Any]  # attack_stats: common rates plus the model's own statistics (keys vary by model)
-    exact: dict[str, Any]  # moments.beside_mc's comparison, with tail figures when covered
+    exact: McComparison  # moments.beside_mc's comparison, with tail figures when covered
     monitor: NotRequired[MonitorStats]
 
 
@@ -298,7 +301,7 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
         model_result=model_res, baseline_result=base_res, notes=notes, _curves=curves)
 
 
-def exact_figures(sc: Scenario, sq: np.ndarray, bound: Bound) -> dict[str, Any]:
+def exact_figures(sc: Scenario, sq: np.ndarray, bound: Bound) -> McComparison:
     """The exact E||xtilde(k)||^2 (rsw_core.moments) beside the Monte Carlo mean of sq, with its tail figures."""
     from rsw_core import moments
 
@@ -309,8 +312,8 @@ def exact_figures(sc: Scenario, sq: np.ndarray, bound: Bound) -> dict[str, Any]:
     if ex["covered"]:
         n = sq.shape[1]
         tail = np.array(ex["ms_xtilde"][n - max(1, round(TAIL_FRACTION * n)):], dtype=float)
-        ex.update(tail_ms=float(tail.mean()), max_ms_in_tail=float(tail.max()),
-                  bound_holds_in_mean=bool(tail.max() <= bound.threshold))
+        ex.update({"tail_ms": float(tail.mean()), "max_ms_in_tail": float(tail.max()),
+                   "bound_holds_in_mean": bool(tail.max() <= bound.threshold)})
     return ex
 
 

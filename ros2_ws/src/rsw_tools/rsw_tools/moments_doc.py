@@ -90,9 +90,11 @@ def validation_rows() -> list[list[str]]:
         ex = moments.beside_mc(sc, mc, se, quantity="ms_xtilde")
         px = sqnorm(t.x)[:, -1]
         px_band = 1.96 * px.std(ddof=1) / math.sqrt(MC_RUNS)
-        rows.append([label, _g(float(ex["ms_xtilde"][-1])), f"{mc[-1]:.4g} ± {1.96 * se[-1]:.2g}",
-                     _g(float(ex["ms_x"][-1])), f"{px.mean():.4g} ± {px_band:.2g}",
-                     f"{100 * ex['mc_within_95']:.1f}%"])
+        within = ex["mc_within_95"]
+        assert within is not None  # None only for a run of zero steps
+        rows.append([label, _g(ex["ms_xtilde"][-1]), f"{mc[-1]:.4g} ± {1.96 * se[-1]:.2g}",
+                     _g(ex["ms_x"][-1]), f"{px.mean():.4g} ± {px_band:.2g}",
+                     f"{100 * within:.1f}%"])
     return rows
 
 
