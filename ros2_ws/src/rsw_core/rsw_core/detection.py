@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 import numpy as np
 
@@ -42,6 +42,37 @@ ROC_SCALES = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 3.0)
 # threshold 0.15 % high, i.e. its rate 15 % low; 3,000 runs agree within 0.3 %).
 CALIBRATION_ALARMS = 3000
 MAX_CALIBRATION_RUNS = 6000
+
+
+class AttackFigures(TypedDict):
+    """One attack's figures in `study`'s result (``attacks[name]``); None where no run was attacked or alarmed."""
+
+    runs: int
+    attacked_runs: int
+    detection_probability: float | None  # fraction of attacked runs with an alarm at or after onset
+    chance_detection_probability: float | None  # the same onsets on the attack-free runs
+    mean_delay_steps: float | None
+    median_delay_steps: float | None
+    worst_delay_steps: int | None
+    mean_onset_step: float | None
+    alarm_rate_after_onset: float | None  # alarms per defined step after onset
+    max_statistic_after_onset: float | None
+    ms_x_after_onset: float  # E||x||^2 after onset (NaN when no step is after it)
+    noise_floor_ms_x: float  # the same on the attack-free runs
+    damage_ratio: NotRequired[float | None]  # ms_x_after_onset / noise_floor_ms_x; always set by study
+    max_statistic_over_threshold: NotRequired[float | None]  # stealthy only
+
+
+class RocRow(TypedDict):
+    """One point of `study`'s ROC (``roc``): the threshold, its false-alarm rate, P_D per attack."""
+
+    threshold: float
+    false_alarm_rate: float
+    detection_probability: dict[str, float | None]
+
+
+Raw = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""An attack's z (R, N), tested (R, N), onsets (R,) and attacked runs (R,), kept for the ROC."""
 
 
 def attack_free(sc: Scenario) -> Scenario:
@@ -142,7 +173,7 @@ def _ms_after(t: Trajectories, onsets: np.ndarray) -> float:
 
 
 def _attack_figures(name: str, det: detect.Detector, model: detect.ResidualModel, t: Trajectories,
-                    null: Trajectories, null_trace: detect.Trace, onset: int) -> tuple[dict[str, Any], Any]:
+                    null: Trajectories, null_trace: detect.Trace, onset: int) -> tuple[AttackFigures, Raw]:
     z, tested = _traces(model, t)
     tr = detect.run(det, z, tested)
     onsets = _onsets(t, name, onset)
@@ -153,7 +184,7 @@ def _attack_figures(name: str, det: detect.Detector, model: detect.ResidualModel
     n_att = int(attacked_runs.sum())
     k = np.arange(tr.alarm.shape[1])[None, :]
     after = (k >= onsets[:, None]) & tr.defined
-    out: dict[str, Any] = {
+    out: AttackFigures = {
         "runs": int(t.x.shape[0]), "attacked_runs": n_att,
         "detection_probability": float((hit & attacked_runs).sum() / n_att) if n_att else None,
         "chance_detection_probability": float((hit_null & attacked_runs).sum() / n_att) if n_att else None,
@@ -240,7 +271,7 @@ def study(sc: Scenario, detector: str, fa_rate: float | None = None, arl0: float
         res["window"] = window
     if isinstance(det, detect.Cusum):
         res["bias"] = b
-    kept: dict[str, Any] = {}
+    kept: dict[str, Raw] = {}
     for name in attacks:
         t = simulate(attacked(base, sc, name, det, start), runs=runs)
         fig, raw = _attack_figures(name, det, model, t, null, ntr, start)
@@ -254,8 +285,8 @@ def study(sc: Scenario, detector: str, fa_rate: float | None = None, arl0: float
         for scale in ROC_SCALES:
             d2 = detect.make(detector, threshold * scale, sc.n_x, window, b)
             ntr2 = detect.run(d2, nz, nt)
-            row: dict[str, Any] = {"threshold": threshold * scale, "false_alarm_rate": detect.false_alarm_rate(ntr2),
-                                   "detection_probability": {}}
+            row: RocRow = {"threshold": threshold * scale, "false_alarm_rate": detect.false_alarm_rate(ntr2),
+                           "detection_probability": {}}
             for name, (z, tested, onsets, att_runs) in kept.items():
                 hit, _ = _after(detect.run(d2, z, tested).alarm, onsets)
                 n_att = int(att_runs.sum())
@@ -264,7 +295,7 @@ def study(sc: Scenario, detector: str, fa_rate: float | None = None, arl0: float
     return res
 
 
-def verdict(name: str, fig: dict[str, Any]) -> str:
+def verdict(name: str, fig: AttackFigures) -> str:
     """One line from the numbers: seen (well above chance), barely, or not at all."""
     pd, pc = fig["detection_probability"], fig["chance_detection_probability"]
     if pd is None:
