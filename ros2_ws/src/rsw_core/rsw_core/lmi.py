@@ -194,7 +194,7 @@ class LMIProblem:
         """The decision variables as ``build`` takes them."""
         return {**self.variables, "eps": self.eps}
 
-    def weights(self) -> dict[str, Any]:
+    def weights(self) -> dict[str, cp.Parameter | float]:
         """What ``build`` takes as ``w``: the DPP Parameters and the fixed numeric weights."""
         return {**self.params, **self.fixed}
 
@@ -306,7 +306,7 @@ class Result:
     notes: list[str] = field(default_factory=list)
     spectral_radius: list[float] = field(default_factory=list)
     synthesis: Result | None = None  # Theorem 2: the synthesis LMIs' own certificate
-    params: dict[str, Any] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)  # rho_s, rho_u, mu, ..., alpha_bar, beta_bar used
 
     def to_json(self) -> dict[str, Any]:
         """The JSON-ready result: matrices as nested lists, ``figures`` merged at the top level."""
