@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from rsw_core.fields import ScenarioError
 from rsw_core.linalg import Array, matvec, sqnorm
+
+if TYPE_CHECKING:
+    from rsw_core.scenario import Scenario  # scenario imports this module
 
 DETECTORS = ("chi2", "window_chi2", "cusum")
 DEFAULT_WINDOW = 10
@@ -68,7 +71,7 @@ class ResidualModel:
                 self.root[q, p] = (vec * np.sqrt(lam)) @ vec.T
 
     @classmethod
-    def of(cls, sc: Any) -> ResidualModel:
+    def of(cls, sc: Scenario) -> ResidualModel:
         """The model of a Scenario (needs noise)."""
         return cls(sc.A, sc.B, sc.noise.process, sc.noise.measurement)
 
@@ -125,7 +128,10 @@ def residual_control(st: ResidualState, u: Array) -> None:
 
 
 class Detector(Protocol):
-    """One test on the normalized residual z(k); threshold in the statistic's own units."""
+    """One test on the normalized residual z(k); threshold in the statistic's own units.
+
+    The state is each detector's own (None, WindowState, an array of batch shape), hence Any here.
+    """
 
     @property
     def name(self) -> str:
@@ -157,15 +163,15 @@ class Chi2:
     threshold: float
     name: str = "chi2"
 
-    def initial(self, batch: tuple[int, ...]) -> Any:
+    def initial(self, batch: tuple[int, ...]) -> None:
         """No state: the static test looks at z(k) alone."""
         return None
 
-    def step(self, state: Any, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+    def step(self, state: None, z: Array, tested: np.ndarray) -> tuple[None, Array, np.ndarray, np.ndarray]:
         """The statistic is z itself, defined wherever the step was tested."""
         return None, z, tested, tested & (z > self.threshold)
 
-    def budget(self, state: Any) -> Array:
+    def budget(self, state: None) -> Array:
         """The threshold: any z up to it passes."""
         return np.asarray(self.threshold)
 
@@ -190,7 +196,8 @@ class WindowChi2:
         """An empty ring (window, *batch) and no tests."""
         return WindowState(np.zeros((self.window, *batch)), np.zeros(batch, dtype=np.int64))
 
-    def step(self, state: WindowState, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+    def step(self, state: WindowState, z: Array, tested: np.ndarray) -> tuple[WindowState, Array, np.ndarray,
+                                                                              np.ndarray]:
         """Push z where tested; defined once the ring is full (sum of the last `window` tested z)."""
         shifted = np.concatenate([state.ring[1:], np.asarray(z)[None]], axis=0)
         state.ring = np.where(tested, shifted, state.ring)
@@ -224,7 +231,7 @@ class Cusum:
         """S = 0, shape batch."""
         return np.zeros(batch)
 
-    def step(self, state: Array, z: Array, tested: np.ndarray) -> tuple[Any, Array, np.ndarray, np.ndarray]:
+    def step(self, state: Array, z: Array, tested: np.ndarray) -> tuple[Array, Array, np.ndarray, np.ndarray]:
         """S(k) = max(0, S + z - bias) where tested; the returned state restarts at 0 after an alarm."""
         s = np.where(tested, np.maximum(0.0, state + z - self.bias), state)
         alarm = tested & (s > self.threshold)
