@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, NotRequired, TypedDict
+from typing import TYPE_CHECKING, Any, Literal, NotRequired, TypedDict
 
 import numpy as np
 import yaml
@@ -73,9 +73,21 @@ class MonitorStats(TypedDict):
 class ModelResult(TailMetrics):
     """One side of a stress study (the model, or its Bernoulli twin)."""
 
-    attack: dict[str, Any]  # attack_stats: common rates plus the model's own statistics (keys vary by model)
+    attack: dict[str, float]  # attack_stats: common rates plus the model's own statistics (keys vary by model)
     exact: McComparison  # moments.beside_mc's comparison, with tail figures when covered
     monitor: NotRequired[MonitorStats]
+
+
+class Curves(TypedDict):
+    """`stress()`'s curves for the figure: numpy arrays over k = 0..N, not JSON."""
+
+    k: np.ndarray  # (N+1,) steps
+    model_ms: np.ndarray  # (N+1,) mean of what psi bounds under the model
+    baseline_ms: np.ndarray  # (N+1,) the same under its Bernoulli twin
+    worst: np.ndarray  # (N+1,) the model's worst run
+    sample_time: float  # [s] per step
+    model_exact: NotRequired[np.ndarray]  # (N+1,) exact curves where rsw_core.moments covers the side
+    baseline_exact: NotRequired[np.ndarray]
 
 
 class StressResult(TypedDict):
@@ -98,7 +110,7 @@ class StressResult(TypedDict):
     model_result: ModelResult
     baseline_result: ModelResult
     notes: list[str]
-    _curves: dict[str, Any]
+    _curves: Curves
     seconds: NotRequired[float]  # added by callers that time the study
 # Under the mixed law Theorem 3 claims asymptotic stability (psi = 0): a run "exceeds" when its tail
 # mean ||x||^2 is above this fraction of ||x0||^2.
@@ -172,13 +184,13 @@ def baseline(sc: Scenario, model_sc: Scenario, alpha: float, beta: float) -> Sce
     return scn.from_dict(data)
 
 
-def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, Any]:
+def attack_stats(sc: Scenario, t: Trajectories) -> dict[str, float]:
     """What the attack did: mean rates, DoS burst lengths, the worst DoS count in any design window."""
     beta, alpha = t.beta, t.alpha
     padded = np.concatenate([np.zeros((beta.shape[0], 1), bool), beta, np.zeros((beta.shape[0], 1), bool)], axis=1)
     d = np.diff(padded.astype(np.int8), axis=1)
     lengths = np.flatnonzero(d.ravel() == -1) - np.flatnonzero(d.ravel() == 1)
-    out: dict[str, Any] = {
+    out: dict[str, float] = {  # counts (dos_bursts, max_burst) stay int
         "dos_rate": float(beta.mean()), "deception_rate": float(alpha.mean()),
         "deception_delivered_rate": float((alpha & ~beta).sum() / max(1, (~beta).sum())),
         "dos_bursts": int(lengths.size), "mean_burst": float(lengths.mean()) if lengths.size else 0.0,
@@ -278,7 +290,7 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
     tb = run(bsc, runs)
     bound = applicable_bound(sc, psi)
     sq_m, sq_b = bounded_sq(msc, t), bounded_sq(bsc, tb)
-    def side(scx: Scenario, tr: Trajectories, sq: np.ndarray, stats: dict[str, Any]) -> ModelResult:
+    def side(scx: Scenario, tr: Trajectories, sq: np.ndarray, stats: dict[str, float]) -> ModelResult:
         out = ModelResult(**metrics(sq, bound, sqnorm(tr.x)), attack=stats,  # type: ignore[typeddict-item]
                           exact=exact_figures(scx, sq, bound))  # (mypy: `monitor` is set below, or absent)
         if with_monitor:
@@ -286,10 +298,12 @@ def stress(sc: Scenario, model: str, params: dict[str, Any], runs: int = 1000, s
         return out
 
     model_res, base_res = side(msc, t, sq_m, st), side(bsc, tb, sq_b, attack_stats(bsc, tb))
-    curves: dict[str, Any] = {"k": np.arange(sc.steps + 1), "model_ms": sq_m.mean(axis=0),
-                              "baseline_ms": sq_b.mean(axis=0), "worst": sq_m[model_res["worst_run"]],
-                              "sample_time": sc.sample_time}
-    for r, name in ((model_res, "model_exact"), (base_res, "baseline_exact")):
+    curves: Curves = {"k": np.arange(sc.steps + 1), "model_ms": sq_m.mean(axis=0),
+                      "baseline_ms": sq_b.mean(axis=0), "worst": sq_m[model_res["worst_run"]],
+                      "sample_time": sc.sample_time}
+    sides: tuple[tuple[ModelResult, Literal["model_exact", "baseline_exact"]], ...] = (
+        (model_res, "model_exact"), (base_res, "baseline_exact"))
+    for r, name in sides:
         if r["exact"]["covered"]:
             curves[name] = np.array([np.nan if v is None else v for v in r["exact"]["ms_xtilde"]], dtype=float)
     return StressResult(

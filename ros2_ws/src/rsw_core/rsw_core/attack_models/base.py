@@ -132,8 +132,8 @@ class AttackModel(Protocol):
         """
         ...
 
-    def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
-        """Model-specific figures for the stress result from (R, N) bool flags (beta or alpha); may be {}."""
+    def stats(self, params: Params, flags: np.ndarray) -> dict[str, float]:
+        """Model-specific figures (numbers; counts as int) for the stress result from (R, N) bool flags; may be {}."""
         ...
 
 
@@ -160,6 +160,6 @@ class Nominal:
         """The nominal rate, no note."""
         return nominal, None
 
-    def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
+    def stats(self, params: Params, flags: np.ndarray) -> dict[str, float]:
         """No extra figures."""
         return {}

@@ -131,7 +131,7 @@ class Plugin:
         """The measured rate: a budget has no nominal rate of its own."""
         return measured, f"Bernoulli twin at the budgeted attack's measured DoS rate {measured:.4f}"
 
-    def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
+    def stats(self, params: Params, flags: np.ndarray) -> dict[str, float]:
         """The worst count of attacked steps in any window of the budget, over all runs."""
         assert isinstance(params, BudgetedParams)
         beta, w = flags, params.window

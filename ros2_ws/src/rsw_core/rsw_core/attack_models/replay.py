@@ -91,7 +91,7 @@ class Plugin:
         """The measured rate: replay has no nominal rate of its own."""
         return measured, f"Bernoulli twin at the replay's measured deception rate {measured:.4f} (bounded false data)"
 
-    def stats(self, params: Params, flags: np.ndarray) -> dict[str, Any]:
+    def stats(self, params: Params, flags: np.ndarray) -> dict[str, float]:
         """No extra figures."""
         return {}
 
