@@ -54,7 +54,8 @@ class MonitorState:
     The rings are written in place: `step` consumes the state it is given (nothing keeps old states).
     """
 
-    pred: tuple[Any, ...]  # n_x components of the one-step prediction of the current state, each of batch shape
+    # n_x components of the one-step prediction of the current state, each a float or of batch shape
+    pred: tuple[float | np.ndarray, ...]
     have: np.ndarray | bool  # pred exists (the previous packet arrived)
     verified: np.ndarray | bool  # the chain behind pred is verified
     slots: IntArray | int  # counters
@@ -71,7 +72,7 @@ class MonitorState:
     alarm: IntArray | int  # the alarm bits after the previous slot (hysteresis)
     # One run only: the window estimates by (successes, samples, design); the window bounds both
     # counts, so after a while every slot's window estimates are found here instead of computed.
-    memo: dict[tuple[int, int, float], tuple[Any, ...]] | None = None
+    memo: dict[tuple[int, int, float], tuple[float, float, float, bool, bool]] | None = None
 
 
 @dataclass(slots=True)
@@ -225,8 +226,9 @@ def _matvec(m: Any, v: Sequence[Any]) -> list[Any]:
     return out
 
 
-def step(spec: MonitorSpec, st: MonitorState, A: Array | list[Any], B: Array | list[Any], delivered: Any, y: Any,
-         mode: Any, u: Any) -> tuple[MonitorState, MonitorStatus]:
+def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]], B: Array | list[list[list[float]]],
+         delivered: bool | np.ndarray, y: Sequence[float] | Array, mode: int | np.ndarray,
+         u: Sequence[float] | Array) -> tuple[MonitorState, MonitorStatus]:
     """Judge step k's packet against the prediction, update the counts and predict step k+1.
 
     Batch shape () (the node: scalars, A and B may be given as nested lists) or (R,) (arrays):
