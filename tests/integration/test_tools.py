@@ -109,6 +109,9 @@ def test_inspect_complete_run_matches_independent_reader(files: dict[str, Path])
     assert s["psi"] == PSI and s["strategy_changes"] == 0
     assert s["complete"] is True and s["truncated"] is False
     assert json.loads(meta["rsw_result"]["complete"]) is True
+    # No peer on the domain: no foreign message, and none of the run's own publishers (named late by
+    # discovery, or gone before the recorder's last look) taken for another's.
+    assert s["foreign_messages"] == {} and s["foreign_publishers"] == {}
     human = tools("inspect", str(files["full"]))
     assert human.returncode == 0 and "complete" in human.stdout and "psi_known" in human.stdout
 

@@ -220,6 +220,7 @@ class RecorderNode(LoopNode):
             self.expect_subscribers(self._progress_pub, 1, by_recorder=False)
         self._ticks = 0
         self._own_prefixes: set[bytes] = set()  # GUID prefixes of the run's nodes' participants
+        self._prefix_names: dict[bytes, set[str]] = {}  # other participants: the node names they showed
         self.create_timer(FLUSH_PERIOD_S, self._tick)
 
     # ------------------------------------------------------------ file
@@ -262,23 +263,32 @@ class RecorderNode(LoopNode):
                 self._own_prefixes.add(raw[:12])
                 t.foreign_publishers.pop(gid, None)
                 continue
+            nameless = i.node_namespace.startswith(UNKNOWN)
+            if not nameless:
+                self._prefix_names.setdefault(raw[:12], set()).add(f"{i.node_namespace.rstrip('/')}/{i.node_name}")
             q = i.qos_profile
             entry = runinfo.ForeignPublisher(node=f"{i.node_namespace.rstrip('/')}/{i.node_name}", gid=gid,
                                              reliability=q.reliability.name.lower(),
                                              durability=q.durability.name.lower())
-            nameless = i.node_namespace.startswith(UNKNOWN)
             looks = t.nameless_looks.get(gid, 0) + 1 if nameless else 0
             t.nameless_looks[gid] = looks
             if gid not in t.foreign_publishers or not nameless:
                 t.foreign_publishers[gid] = entry
 
     def _listed_publishers(self, t: _Topic) -> list[runinfo.ForeignPublisher]:
+        """t's foreign publishers; a nameless one takes the name its participant showed elsewhere."""
         out = []
         for gid, entry in t.foreign_publishers.items():
             raw = bytes(int(b, 16) for b in gid.split("."))
-            if entry["node"].startswith(UNKNOWN) and (t.nameless_looks.get(gid, 0) < 2
-                                                      or raw[:12] in self._own_prefixes):
-                continue
+            if entry["node"].startswith(UNKNOWN):
+                if raw[:12] in self._own_prefixes:
+                    continue
+                names = self._prefix_names.get(raw[:12], set())
+                if len(names) == 1:
+                    entry = runinfo.ForeignPublisher(node=next(iter(names)), gid=gid, reliability=entry["reliability"],
+                                                     durability=entry["durability"])
+                elif t.nameless_looks.get(gid, 0) < 2:
+                    continue
             out.append(entry)
         return out
 
@@ -478,8 +488,7 @@ class RecorderNode(LoopNode):
         for t in self._topics.values():
             self._settle(t, float("inf"))
             self._channel(t)  # every topic has a channel, with or without messages
-            if t.foreign:
-                self._offers(t)  # the last look at who sent them (nothing once the context is gone)
+            self._offers(t)  # the last look at who else publishes (nothing once the context is gone)
         complete = self.complete()
         steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t != topics.STATE)
         result = runinfo.RunResult(complete=complete, steps_recorded=steps_recorded,
