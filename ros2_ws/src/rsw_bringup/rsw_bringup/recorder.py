@@ -75,6 +75,7 @@ FOREIGN_BYTES_CAP = 1 << 20  # per topic: foreign bytes beyond this are counted,
 # statistics, metadata, one index per chunk) and the footer. Below it the recorder stops.
 HEADROOM_BYTES = 2 * CHUNK_BYTES + 64 * 1024
 HEADROOM_PER_CHUNK = 256
+SPACE_CHECK_BYTES = 32 * 1024  # written between two looks at the free space
 
 
 class RecorderError(spin.QuietError):
@@ -185,6 +186,7 @@ class RecorderNode(LoopNode):
         self.error = ""  # why the recorder stopped before the run completed (disk full)
         self._start_ns: int | None = None
         self._end_ns = 0
+        self._unchecked, self._space_checked = 0, False
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="rsw recorder")
@@ -413,7 +415,14 @@ class RecorderNode(LoopNode):
         """Stop before the disk is full, while the file can still be finalized with what fit."""
         if self.closed:  # finalizing: the headroom kept for it is what these last writes use
             return
-        need = HEADROOM_BYTES + HEADROOM_PER_CHUNK * (self._file.tell() // CHUNK_BYTES + 1) + incoming
+        # fstatvfs, getrlimit and tell cost about 3 µs a message (issue 15): look once per
+        # SPACE_CHECK_BYTES written, keeping that much more headroom, so the margin is as before.
+        self._unchecked += incoming
+        if self._unchecked < SPACE_CHECK_BYTES and self._space_checked:
+            return
+        self._unchecked, self._space_checked = 0, True
+        need = (HEADROOM_BYTES + SPACE_CHECK_BYTES + HEADROOM_PER_CHUNK * (self._file.tell() // CHUNK_BYTES + 1)
+                + incoming)
         free = free_bytes(self._file)
         if free < need:
             self.error = (f"disk full: {free} bytes left for {self.path}, the recorder keeps {need} to finalize "
