@@ -3,6 +3,7 @@
 `stall`: subscribes RELIABLE/KEEP_ALL to every loop topic (as a recorder would), prints "matched"
 once the loop's publishers are there, then the test stops it with SIGSTOP: a reader that never
 acknowledges again.
+`decoy`: decoy endpoints on every loop topic, up before the run starts.
 `gate`: forged start-gate announcements and decoy endpoints next to a plant that is alone.
 `forge`: well-formed messages with frame_id "rsw" on measurement and control, counting down from
 k = N with x = 0 (the attack that ended a run early and had it called complete), for `--seconds`.
@@ -138,9 +139,31 @@ def gate(node: rclpy.node.Node, seconds: float) -> None:
     print("plant started" if started[0] else "plant never started", flush=True)
 
 
+def decoy(node: rclpy.node.Node, seconds: float) -> None:
+    """Decoy endpoints on every topic a loop node waits for at its start gate (three subscribers and
+    three publishers each), made before the run starts: matched counts alone would open every gate."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import UInt64
+
+    keep = []
+    for t, cls in ((topics.relative(topics.STATE), PlantState), (topics.relative(topics.MEASUREMENT), PlantState),
+                   (topics.relative(topics.CONTROL), ControlInput), (topics.relative(topics.EVENTS), AttackEvent),
+                   (topics.relative(topics.MONITOR), MonitorStatus),
+                   (topics.relative(topics.DIAGNOSTICS), DiagnosticArray), (topics.CLOCK, Clock),
+                   (topics.relative(topics.PROGRESS), UInt64)):
+        for _ in range(3):
+            keep.append(node.create_subscription(cls, t, lambda _m: None, topics.DATA_QOS))
+            keep.append(node.create_publisher(cls, t, topics.DATA_QOS))
+    print("decoys up", flush=True)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("kind", choices=("stall", "forge", "race", "params", "gate"))
+    ap.add_argument("kind", choices=("stall", "forge", "race", "params", "gate", "decoy"))
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--steps", type=int, default=8000)
     args = ap.parse_args()
@@ -150,6 +173,8 @@ def main() -> None:
         stall(node, args.seconds)
     elif args.kind == "params":
         params(node, args.seconds)
+    elif args.kind == "decoy":
+        decoy(node, args.seconds)
     elif args.kind == "gate":
         gate(node, args.seconds)
     elif args.kind == "race":

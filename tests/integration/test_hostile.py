@@ -161,3 +161,23 @@ def test_a_forged_start_gate_does_not_start_a_plant_that_is_alone(tmp_path: Path
     plant_log = (launcher.logs_dir(tmp_path / "gate.mcap") / "plant.log").read_text()
     assert "foreign message(s) on /rsw/ready" in plant_log, plant_log[-2000:]
     assert "starting 200" not in plant_log
+
+
+def test_decoy_endpoints_open_no_start_gate(tmp_path: Path) -> None:
+    """Decoy subscribers and publishers on every loop topic, up before the run: the nodes' gates count
+    only endpoints of the run's own participants (their hellos), so no node announces before its real
+    peers matched, no step is lost, and runs complete and equal the simulator."""
+    dom = free_domain()
+    rogue = subprocess.Popen([sys.executable, str(ROGUE), "decoy", "--seconds", "120"], env=rogue_env(dom, tmp_path),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert rogue.stdout is not None and rogue.stdout.readline().strip() == "decoys up"
+        for i in range(3):
+            out, steps = tmp_path / f"decoy-{i}.mcap", 300
+            run = start(out, dom, steps)
+            _, stderr = run.communicate(timeout=120)
+            assert run.returncode == 0, stderr
+            equals_simulator(out, steps)
+    finally:
+        rogue.kill()
+        rogue.wait(timeout=30)

@@ -96,17 +96,22 @@ def test_a_real_time_catch_up_never_runs_past_the_run() -> None:
 
 
 def test_the_start_gate_opens_only_for_this_runs_own_nodes() -> None:
-    """A name alone (issue 21's forged gate), another run's id or key, or a changed name is not a peer."""
+    """A name alone (issue 21's forged gate), another run's id or key, or a changed field is not a peer."""
     key, other = bytes(range(32)), bytes(32)
-    token = origin.ready_token(key, "rsw_attacker", "run-7")
-    assert origin.ready_name(key, token, "run-7") == "rsw_attacker"
-    assert origin.ready_name(key, "rsw_attacker", "run-7") is None  # the name alone
-    assert origin.ready_name(key, "rsw_attacker run-7", "run-7") is None  # without the MAC
-    assert origin.ready_name(other, token, "run-7") is None  # another key
-    assert origin.ready_name(key, token, "run-8") is None  # another run
-    assert origin.ready_name(key, token.replace("attacker", "recorder"), "run-7") is None  # changed
-    assert origin.ready_name(key, "", "run-7") is None
-    # Nodes started by hand without a key: the run id must still match.
-    assert origin.ready_name(None, origin.ready_token(None, "rsw_recorder", "r1"), "r1") == "rsw_recorder"
-    assert origin.ready_name(None, "rsw_recorder", "r1") is None
-    assert origin.ready_name(None, "rsw_recorder r2", "r1") is None
+    token = origin.gate_token(key, "hello", "rsw_attacker", "run-7", "010f78fd281e0cfc00000000")
+    assert origin.gate_fields(key, token, "run-7") == ("hello", "rsw_attacker", "010f78fd281e0cfc00000000")
+    ready = origin.gate_token(key, "ready", "rsw_attacker", "run-7", "")
+    assert origin.gate_fields(key, ready, "run-7") == ("ready", "rsw_attacker", "")
+    assert origin.gate_fields(key, "rsw_attacker", "run-7") is None  # the name alone
+    assert origin.gate_fields(key, "ready rsw_attacker run-7 -", "run-7") is None  # without the MAC
+    assert origin.gate_fields(other, token, "run-7") is None  # another key
+    assert origin.gate_fields(key, token, "run-8") is None  # another run
+    assert origin.gate_fields(key, token.replace("attacker", "recorder"), "run-7") is None  # a changed name
+    assert origin.gate_fields(key, token.replace("0cfc", "0cfd"), "run-7") is None  # a changed participant
+    assert origin.gate_fields(key, "", "run-7") is None
+    # Nodes started by hand without a key: the run id (possibly empty) must still match.
+    assert origin.gate_fields(None, origin.gate_token(None, "ready", "rsw_recorder", "", ""), "") == \
+        ("ready", "rsw_recorder", "")
+    assert origin.gate_fields(None, "rsw_recorder", "r1") is None
+    assert origin.gate_fields(None, origin.gate_token(None, "ready", "rsw_recorder", "r2", ""), "r1") is None
+    assert origin.gate_fields(None, "start rsw_recorder r1 -", "r1") is None  # no such kind

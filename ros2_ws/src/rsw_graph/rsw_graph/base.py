@@ -8,6 +8,8 @@ other node has announced and its own endpoints have matched.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -38,6 +40,21 @@ def stamp(msg_header: object, k: int, dt_ns: int) -> None:
     msg_header.stamp.nanosec = t % 1_000_000_000  # type: ignore[attr-defined]
 
 
+def own_prefix(node: Node) -> bytes | None:
+    """The 12-byte GUID prefix of the node's DDS participant, from an endpoint only it can have made.
+
+    rclpy shows no GID of a node's own endpoints, but the graph does: a publisher on a topic named
+    with 96 random bits, asked for right after it is made, can only be this participant's (local
+    endpoints enter the graph at once). None if the graph says otherwise.
+    """
+    pub = node.create_publisher(String, f"_rsw_gate_{os.urandom(12).hex()}", 1)
+    try:
+        infos = node.get_publishers_info_by_topic(pub.topic_name)
+        return bytes(infos[0].endpoint_gid)[:12] if len(infos) == 1 else None
+    finally:
+        node.destroy_publisher(pub)
+
+
 class LoopNode(Node):
     """A node of the loop: scenario, run index and recording flag come from parameters."""
 
@@ -60,7 +77,7 @@ class LoopNode(Node):
         self.period_ms: float = self.params.period_ms
         self.on_miss: str = self.params.on_miss
         self.dt_ns = round(self.scenario.sample_time * 1e9)
-        self._expect: list[tuple[Callable[[], int], int, str]] = []
+        self._expect: list[tuple[Callable[[], int], Callable[[str], list[Any]], int, str]] = []
         self._ready_pub = self.create_publisher(String, topics.relative(topics.READY), topics.READY_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.relative(topics.DIAGNOSTICS), topics.PUB_QOS)
         self.rejected: dict[str, int] = {}
@@ -72,6 +89,15 @@ class LoopNode(Node):
         self._kinds: dict[type, list[str]] = {}
         self._last_log: dict[str, float] = {}
         self._announced = False
+        # The start gate (topics.READY): this participant's GUID prefix, the prefixes the run's other
+        # nodes said hello from, and which of them said ready. Matched endpoints count only if the
+        # graph shows them on one of these participants, so a decoy's endpoints open no gate.
+        self._prefix = own_prefix(self)
+        self._run_prefixes: set[bytes] = {self._prefix} if self._prefix else set()
+        self.ready_peers: set[str] = set()
+        self._gate_sub = self.create_subscription(String, topics.relative(topics.READY), self._on_gate,
+                                                  topics.READY_QOS)
+        self._ready_pub.publish(String(data=self._gate_token("hello")))
         # rclpy declares use_sim_time writable; a peer that set it froze a real-time plant, then
         # drove it from a rogue /clock (issue 21). The run's time source is fixed at start.
         self.add_on_set_parameters_callback(self._fixed_time_source)
@@ -87,10 +113,27 @@ class LoopNode(Node):
 
     def expect_subscribers(self, pub: Publisher, n_plain: int, by_recorder: bool) -> None:
         n = n_plain + (1 if by_recorder and self.record else 0)
-        self._expect.append((pub.get_subscription_count, n, pub.topic_name))
+        self._expect.append((pub.get_subscription_count, self.get_subscriptions_info_by_topic, n, pub.topic_name))
 
     def expect_publishers(self, sub: Subscription, n: int) -> None:
-        self._expect.append((sub.get_publisher_count, n, sub.topic_name))
+        self._expect.append((sub.get_publisher_count, self.get_publishers_info_by_topic, n, sub.topic_name))
+
+    def _gate_token(self, kind: str) -> str:
+        return origin.gate_token(self._key, kind, self.get_name(), self.run_id,
+                                 self._prefix.hex() if self._prefix else "")
+
+    def _on_gate(self, msg: String) -> None:
+        """A hello or ready of this run's own nodes; anything else on the gate is foreign."""
+        fields = origin.gate_fields(self._key, str(msg.data), self.run_id)
+        if fields is None:
+            self.on_foreign(self._gate_sub.topic_name, len(msg.data))
+            return
+        kind, name, prefix = fields
+        if kind == "hello" and prefix:
+            with contextlib.suppress(ValueError):
+                self._run_prefixes.add(bytes.fromhex(prefix))
+        elif kind == "ready":
+            self.ready_peers.add(name)
 
     def send(self, pub: Publisher, msg: object) -> None:
         """Publish; a failure is counted and reported, never raised into the loop.
@@ -193,14 +236,25 @@ class LoopNode(Node):
         self.send(self._diag_pub, arr)
 
     def endpoints_matched(self) -> bool:
-        return all(count() >= n for count, n, _ in self._expect)
+        """Every expected peer endpoint matched, and as many of them on the run's own participants.
+
+        Without a known prefix of its own (see own_prefix) the node falls back to the matched counts.
+        """
+        for count, infos, n, topic in self._expect:
+            if count() < n:
+                return False
+            if n and self._prefix is not None:
+                own = sum(1 for i in infos(topic) if bytes(i.endpoint_gid)[:12] in self._run_prefixes)
+                if own < n:
+                    return False
+        return True
 
     def _gate(self) -> None:
         if self.endpoints_matched() and self.gate_open():
             self.destroy_timer(self._gate_timer)
             if not self._announced:
                 self._announced = True
-                self._ready_pub.publish(String(data=origin.ready_token(self._key, self.get_name(), self.run_id)))
+                self._ready_pub.publish(String(data=self._gate_token("ready")))
             self.on_start()
 
     def gate_open(self) -> bool:

@@ -143,26 +143,35 @@ def verify(key: bytes, topic: str, data: bytes) -> bytes | None:
     return plain if hmac.compare_digest(got, _tag(key, topic, plain)) else None
 
 
-def _ready_mac(key: bytes, text: str) -> str:
+def _gate_mac(key: bytes, text: str) -> str:
     return hashlib.blake2b(b"ready\0" + text.encode(), digest_size=TAG_LEN // 2, key=key).hexdigest()
 
 
-def ready_token(key: bytes | None, name: str, run_id: str) -> str:
-    """What a node says on the start gate (/rsw/ready): its name and the run's id, MACed under the run key.
+GATE_KINDS = ("hello", "ready")
 
-    The gate used to open on names alone, so a peer that said "rsw_attacker" started a plant that
-    was alone (issue 21). Without a key (nodes started by hand) the run id is all there is.
+
+def gate_token(key: bytes | None, kind: str, name: str, run_id: str, prefix: str) -> str:
+    """What a node says on the start gate (/rsw/ready), MACed under the run key.
+
+    `hello` at start: its name, the run id and its participant's GUID prefix (hex), so its peers
+    count only endpoints of the run's participants as matched (a decoy endpoint no longer opens a
+    gate); `ready` once its own endpoints matched. The gate used to open on names alone, so a peer
+    that said "rsw_attacker" started a plant that was alone (issue 21). Without a key (nodes
+    started by hand) the run id is all there is.
     """
-    text = f"{name} {run_id}"
-    return text if key is None else f"{text} {_ready_mac(key, text)}"
+    text = f"{kind} {name} {run_id} {prefix or '-'}"
+    return text if key is None else f"{text} {_gate_mac(key, text)}"
 
 
-def ready_name(key: bytes | None, token: str, run_id: str) -> str | None:
-    """The node a start-gate token announces for this run, or None (another run's, forged, malformed)."""
-    text, mac = token, ""
+def gate_fields(key: bytes | None, token: str, run_id: str) -> tuple[str, str, str] | None:
+    """(kind, node name, participant prefix or '') of a token for this run, or None (another run's, forged)."""
+    text = token
     if key is not None:
         text, _, mac = token.rpartition(" ")
-        if not hmac.compare_digest(mac.encode(), _ready_mac(key, text).encode()):
+        if not hmac.compare_digest(mac.encode(), _gate_mac(key, text).encode()):
             return None
-    name, sep, rid = text.partition(" ")
-    return name if sep and rid == run_id and name else None
+    parts = text.split(" ")
+    if len(parts) != 4 or parts[0] not in GATE_KINDS or not parts[1] or parts[2] != run_id:
+        return None
+    kind, name, _rid, prefix = parts
+    return kind, name, "" if prefix == "-" else prefix

@@ -11,10 +11,10 @@ import numpy as np
 from rclpy.publisher import Publisher
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String, UInt64
+from std_msgs.msg import UInt64
 
 from rsw_core import noise, plant, supervisor, switching
-from rsw_graph import origin, spin, topics
+from rsw_graph import spin, topics
 from rsw_graph.base import LoopNode, stamp
 from rsw_msgs.msg import ControlInput, PlantState, PlantStep
 
@@ -59,9 +59,6 @@ class PlantNode(LoopNode):
         self.expect_subscribers(self._pub, 1 if self._sensor is None else 0, by_recorder=True)
         self.expect_publishers(self._sub, 1)
         self._peers = {"rsw_attacker", "rsw_controller"} | ({"rsw_recorder"} if self.record else set())
-        self._seen: set[str] = set()
-        self._ready_sub = self.create_subscription(String, topics.relative(topics.READY), self._on_ready,
-                                                   topics.READY_QOS)
         self._started = False
         # Lockstep flow control: what the recorder holds (topics.PROGRESS); the plant does not
         # publish x(k) more than RECORDER_WINDOW steps ahead of it, so no writer's bounded
@@ -84,16 +81,8 @@ class PlantNode(LoopNode):
             self._applied = self.create_publisher(PlantStep, topics.relative(topics.APPLIED), topics.PUB_QOS)
             self.expect_subscribers(self._applied, 0, by_recorder=True)
 
-    def _on_ready(self, msg: String) -> None:
-        """Only this run's own nodes open the gate: a name without the run key's MAC is foreign."""
-        name = origin.ready_name(self._key, str(msg.data), self.run_id)
-        if name is None:
-            self.on_foreign(self._ready_sub.topic_name, len(msg.data))
-            return
-        self._seen.add(name)
-
     def gate_open(self) -> bool:
-        return self._peers <= self._seen
+        return self._peers <= self.ready_peers
 
     def on_start(self) -> None:
         if not self._started:
