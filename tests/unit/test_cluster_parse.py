@@ -21,7 +21,7 @@ def test_a_value_names_a_local_cluster_or_a_scheduler(spec: str, parsed: tuple[s
     assert cluster.parse(spec) == parsed
 
 
-@pytest.mark.parametrize("spec", ["local:0", "local:-1", "local:x", "local:1.5", "local:2:3"])
+@pytest.mark.parametrize("spec", ["local:0", "local:-1", "local:x", "local:1.5", "local:2:3", "local:", "local:²"])
 def test_local_needs_a_whole_number_of_workers(spec: str) -> None:
     with pytest.raises(cluster.ClusterError) as info:
         cluster.parse(spec)
@@ -42,3 +42,9 @@ def test_cluster_error_is_a_usage_error() -> None:
     from rsw_cli.errors import usage_errors
 
     assert issubclass(cluster.ClusterError, usage_errors())
+
+
+@pytest.mark.parametrize("spec", ["host:", "tcp://host", "tcp://host:", "host:port"])
+def test_an_address_without_a_numeric_port_is_refused(spec: str) -> None:
+    with pytest.raises(cluster.ClusterError, match="needs a port, such as tcp://HOST:8786"):
+        cluster.parse(spec)

@@ -128,3 +128,14 @@ def test_an_unknown_discovery_range_is_a_run_error(discovery: str) -> None:
     with pytest.raises(RunError) as info:
         launcher.ros_env(1, discovery)
     assert str(info.value) == f"unknown discovery range {discovery!r}; allowed: localhost, subnet"
+
+
+def test_a_namespace_too_long_for_the_nodes_names_is_refused_with_the_room_left() -> None:
+    """rcl refused a 246-character namespace inside every node process; the launcher says it first.
+    206 characters is the most under which every node's names (the longest a parameter service of
+    the controller) fit; a 206-character namespace ran here (`rsw run example1 --namespace`)."""
+    assert launcher.check_namespace("/" + "a" * 205) == "/" + "a" * 205
+    for n in (207, 246):
+        with pytest.raises(launcher.RunError) as info:
+            launcher.check_namespace("/" + "a" * (n - 1))
+        assert str(info.value).startswith(f"--namespace is {n} characters long") and "at most 206" in str(info.value)

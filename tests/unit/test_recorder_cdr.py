@@ -97,6 +97,24 @@ def test_a_buffer_without_an_encapsulation_raises_what_the_recorder_catches(data
             peek(data)
 
 
+def test_a_truncated_message_is_refused_not_read_as_zeros() -> None:
+    """The first 16 bytes of a PlantState used to give k = 0, so a cut message counted as step 0."""
+    msg = PlantState(k=41, x=[1.0, 2.0], mode=1)
+    msg.header.frame_id = "rsw"
+    data = serialize_message(msg)
+    # Bytes each peek needs: the stamp ends at 12, frame_id "rsw\0" at 20, k (8-aligned after the
+    # 4-byte encapsulation, so at 20) at 28.
+    needs = {recorder.cdr_stamp_ns: 12, recorder.cdr_frame_id: 20, recorder.cdr_step_index: 28}
+    for cut in range(2, 29):
+        for peek, need in needs.items():
+            if cut < need:
+                with pytest.raises(ValueError, match="cut short"):
+                    peek(data[:cut])
+            else:
+                peek(data[:cut])
+    assert recorder.cdr_step_index(data[:28]) == 41
+
+
 def test_free_bytes_is_the_file_systems_free_space_without_a_size_limit(tmp_path: Path) -> None:
     if resource.getrlimit(resource.RLIMIT_FSIZE)[0] != resource.RLIM_INFINITY:
         pytest.skip("this process runs with a file size limit")

@@ -37,13 +37,16 @@ class ClusterError(ValueError):
 def parse(spec: str) -> tuple[str, int | str]:
     """`local` / `local:N` (an embedded LocalCluster of N single-threaded workers) or a scheduler address."""
     if spec == "local" or spec.startswith("local:"):
-        n = spec.partition(":")[2] or "2"
-        if not n.isdigit() or int(n) < 1:
+        n = spec.partition(":")[2] if ":" in spec else "2"
+        if not (n.isascii() and n.isdigit()) or int(n) < 1:  # '²' is a digit to isdigit(), not to int()
             raise ClusterError(f"--cluster: 'local:N' needs a whole number N >= 1, got {spec!r}")
         return "local", int(n)
     if "://" not in spec and ":" not in spec:
         raise ClusterError(f"--cluster: expected local, local:N or a scheduler address such as "
                            f"tcp://HOST:8786, got {spec!r}")
+    port = spec.rpartition(":")[2]
+    if not (port.isascii() and port.isdigit()):
+        raise ClusterError(f"--cluster: the scheduler address {spec!r} needs a port, such as tcp://HOST:8786")
     return "address", spec if "://" in spec else f"tcp://{spec}"
 
 

@@ -46,6 +46,21 @@ LAYOUTS = {
 }
 
 
+# The longest name a loop node makes under its namespace: a parameter service of the controller.
+LONGEST_NAME = "/rsw_controller/set_parameters_atomically"
+
+
+def _name_fits(ns: str) -> bool:
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    try:
+        validate_full_topic_name(ns.rstrip("/") + LONGEST_NAME)
+    except InvalidTopicNameException:
+        return False
+    return True
+
+
 class RunError(RuntimeError):
     """The run failed; the message says which node and why."""
 
@@ -86,6 +101,10 @@ def check_namespace(ns: str) -> str:
     """A valid absolute ROS namespace ('/rsw', '/lab/cell_1'), else RunError naming the rule."""
     tokens = ns.split("/")[1:]
     if ns == "/" or (ns.startswith("/") and all(NAMESPACE_TOKEN.fullmatch(t) for t in tokens)):
+        if not _name_fits(ns):  # rmw's name length limit, on the longest name a loop node makes under ns
+            room = max(n for n in range(1, len(ns)) if _name_fits("/" + "a" * (n - 1)))
+            raise RunError(f"--namespace is {len(ns)} characters long; the names the nodes make under it (the "
+                           f"longest ends in {LONGEST_NAME!r}) allow at most {room}")
         return ns
     raise RunError(f"--namespace {ns!r} is not an absolute ROS namespace: '/' and then names of letters, "
                    "digits and '_' (not starting with a digit) separated by '/', e.g. /rsw or /lab/cell_1")

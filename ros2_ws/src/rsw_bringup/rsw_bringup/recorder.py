@@ -111,15 +111,18 @@ def cdr_step_index(data: bytes) -> int:
     bytes), then k aligned to 8 bytes relative to the end of the encapsulation header.
     """
     order = _order(data)
+    _need(data, 16)
     strlen = int.from_bytes(data[12:16], order)
     pos = 16 + strlen
     pos += (-(pos - 4)) % 8
+    _need(data, pos + 8)
     return int.from_bytes(data[pos:pos + 8], order)
 
 
 def cdr_stamp_ns(data: bytes) -> int:
     """The leading builtin_interfaces/Time of a serialized message (every recorded type starts with one)."""
     order = _order(data)
+    _need(data, 12)
     sec = int.from_bytes(data[4:8], order, signed=True)
     return sec * 1_000_000_000 + int.from_bytes(data[8:12], order)
 
@@ -127,8 +130,16 @@ def cdr_stamp_ns(data: bytes) -> int:
 def cdr_frame_id(data: bytes) -> bytes:
     """header.frame_id of a serialized message with a std_msgs/Header first (without the NUL)."""
     order = _order(data)
+    _need(data, 16)
     n = int.from_bytes(data[12:16], order)
+    _need(data, 16 + n)
     return data[16:16 + max(0, n - 1)]
+
+
+def _need(data: bytes, n: int) -> None:
+    """A truncated message is no message: its missing bytes would read as zeros (k = 0, stamp 0)."""
+    if len(data) < n:
+        raise ValueError(f"message of {len(data)} bytes is cut short ({n} needed)")
 
 
 def run_metadata(node: LoopNode) -> dict[str, str]:
