@@ -265,8 +265,9 @@ class RecorderNode(LoopNode):
         (rsw_graph.origin), so the graph's endpoints are the only names foreign messages can get.
 
         rmw learns an endpoint before the name of its node, so an endpoint seen nameless may be one of
-        the run's own: it is listed only if it stayed nameless over two looks and no endpoint of its
-        participant (GID prefix) ever showed one of the run's node names.
+        the run's own: it is never listed when its participant (GID prefix) showed one of the run's
+        node names, takes its participant's name when that showed one other name, and is otherwise
+        listed nameless once it stayed so over two looks (see _listed_publishers).
         """
         ns = self.get_namespace()
         for i in infos:
@@ -277,10 +278,11 @@ class RecorderNode(LoopNode):
                 t.foreign_publishers.pop(gid, None)
                 continue
             nameless = i.node_namespace.startswith(UNKNOWN)
+            node = f"{i.node_namespace.rstrip('/')}/{i.node_name}"
             if not nameless:
-                self._prefix_names.setdefault(raw[:12], set()).add(f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+                self._prefix_names.setdefault(raw[:12], set()).add(node)
             q = i.qos_profile
-            entry = runinfo.ForeignPublisher(node=f"{i.node_namespace.rstrip('/')}/{i.node_name}", gid=gid,
+            entry = runinfo.ForeignPublisher(node=node, gid=gid,
                                              reliability=q.reliability.name.lower(),
                                              durability=q.durability.name.lower())
             looks = t.nameless_looks.get(gid, 0) + 1 if nameless else 0

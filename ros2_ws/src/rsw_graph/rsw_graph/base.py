@@ -1,9 +1,10 @@
 """Base node: loads the run's scenario from parameters and takes part in the start gate.
 
-No step may be lost to the discovery stall: every node waits until its own endpoints have
-matched their expected peers, then announces itself on /rsw/ready (its name and the run id,
-MACed under the run key: rsw_graph.origin.ready_token); the plant starts step 0 only when every
-other node has announced and its own endpoints have matched.
+No step may be lost to the discovery stall: every node says hello on /rsw/ready with its
+participant's GUID prefix, waits until its own endpoints have matched their expected peers on the
+run's participants (those that said hello), then says ready (both MACed under the run key:
+rsw_graph.origin.gate_token); the plant starts step 0 only when every other node has said ready
+and its own endpoints have matched.
 """
 
 from __future__ import annotations
