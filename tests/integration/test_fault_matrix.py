@@ -25,7 +25,9 @@ from rsw_analysis import inspect_run
 from rsw_graph import topics
 
 NODES = ("plant", "attacker", "controller", "recorder")
-STALL_S = 2
+# The stopped-node cell's watchdog limit. 2 s once took a recorder starved by the other 15 processes
+# (four runs at once on two cores: plant 354 steps, recorder 115) for a stopped one, before any signal.
+STALL_S = 5
 FAULT_AT = 300  # "exit with an error": the node raises once it has handled this many steps
 INJECT = Path(__file__).with_name("faultinject")
 
