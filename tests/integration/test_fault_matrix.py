@@ -143,8 +143,11 @@ def test_each_node_exiting_with_an_error(tmp_path: Path, four: list[Run]) -> Non
         assert (f"node process '{r.victim}' exited with code 1 before the run completed: "
                 f"error in {r.victim}: InjectedFault: fault injected by the test") in first, first
         run = finalized(r.out)
-        # the recorder's callbacks see every topic: FAULT_AT messages are FAULT_AT / 5 steps
-        assert run["steps"] >= (FAULT_AT // len(topics.PER_STEP) if r.victim == "recorder" else FAULT_AT) - 1
+        # the recorder's callbacks see every topic: FAULT_AT messages are FAULT_AT / 5 steps. Another
+        # victim's file may lag its fault: the recorder may be up to RECORDER_WINDOW steps behind the
+        # plant, and the samples a dead writer had not yet delivered die with it (282 of 300 was seen).
+        want = FAULT_AT // len(topics.PER_STEP) if r.victim == "recorder" else FAULT_AT - topics.RECORDER_WINDOW
+        assert run["steps"] >= want - 1, (r.victim, run["steps"])
 
 
 @pytest.fixture
