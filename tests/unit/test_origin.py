@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 import math
-import random
 
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 
 from rsw_controller.controller_node import lost_slots, validate_measurement
-from rsw_graph import origin
-from rsw_msgs.msg import AttackEvent, ControlInput, MonitorStatus, PlantState, PlantStep
+from rsw_graph import codec, origin
+from rsw_msgs.msg import ControlInput, PlantState
 from rsw_plant.plant_node import validate_control
-
-KINDS = ["uint64", "sequence<double>", "uint8", "uint8"]
 
 
 def plain(msg: PlantState) -> bytes:
-    msg.header.frame_id = "rsw"
-    z = origin.zero_padding(serialize_message(msg), KINDS)
-    assert z is not None
-    return z
+    """An own message's untagged bytes, as a node sends them (rsw_graph.codec)."""
+    return codec.encode(codec.PlantState(header=codec.header(0, 1), k=msg.k, x=codec.f64(msg.x), mode=msg.mode,
+                                         strategy=msg.strategy))
 
 
 def test_a_tag_verifies_only_with_its_key_topic_and_contents() -> None:
@@ -41,39 +37,6 @@ def test_padding_is_zeroed_and_the_length_is_what_dds_sends() -> None:
     p = plain(PlantState(k=33, x=[], mode=0, strategy=0))  # a lost-slot notice
     assert len(p) == 36 and p[34:] == b"\0\0"
     assert deserialize_message(p, PlantState).k == 33
-    assert origin.zero_padding(b"\0\1\0\0" + bytes(12), ["sequence<diagnostic_msgs/DiagnosticStatus>"]) is None
-
-
-def test_a_cached_padding_plan_gives_what_a_fresh_walk_gives() -> None:
-    """Issue 15: the padding walk runs once per message shape; every later message of that shape only has
-    its sequence lengths checked. Messages of every flat rsw type, with sequences of 0-3 elements and
-    frame_ids of several lengths, give the same bytes from the cache as from a fresh walk, padding zero."""
-    rng = random.Random(7)
-    for cls in (PlantState, ControlInput, AttackEvent, MonitorStatus, PlantStep):
-        fields = {f: t for f, t in cls.get_fields_and_field_types().items() if f != "header"}
-        kinds = list(fields.values())
-        for _ in range(60):
-            msg = cls()
-            msg.header.frame_id = rng.choice(["rsw", "r", "rsw-frame"])
-            for f, t in fields.items():
-                if t.startswith("sequence<double"):
-                    setattr(msg, f, [rng.random() for _ in range(rng.randrange(4))])
-                elif t == "double":
-                    setattr(msg, f, rng.random())
-                elif t == "uint8":
-                    setattr(msg, f, rng.randrange(256))
-                elif t == "uint64":
-                    setattr(msg, f, rng.randrange(2**63))
-            data = serialize_message(msg)
-            cached = origin.zero_padding(data, kinds)
-            origin._PLANS.clear()
-            fresh = origin.zero_padding(data, kinds)
-            assert cached is not None and cached == fresh
-            plan = origin._plan(data, kinds, origin._order(data))
-            assert plan is not None
-            for lo, hi in plan[1]:
-                assert cached[lo:hi] == bytes(hi - lo)
-            assert deserialize_message(cached, cls) == msg
 
 
 def test_content_checks_name_what_is_wrong() -> None:

@@ -7,14 +7,15 @@ and keeps one message per step on one topic, so there is no cross-topic ordering
 
 from __future__ import annotations
 
+import math
 from typing import cast
 
 import numpy as np
 from rclpy.task import Future
 
 from rsw_core import attacks
-from rsw_graph import spin, topics
-from rsw_graph.base import LoopNode, stamp
+from rsw_graph import codec, spin, topics
+from rsw_graph.base import LoopNode
 from rsw_msgs.msg import AttackEvent, PlantState
 
 
@@ -38,7 +39,7 @@ class AttackerNode(LoopNode):
         sc = self.scenario
         if k == sc.steps and self.next_k == sc.steps:  # the final state x(N) needs no packet
             return
-        if (k != self.next_k or len(msg.x) != sc.n_x or not np.all(np.isfinite(msg.x))
+        if (k != self.next_k or len(msg.x) != sc.n_x or not all(map(math.isfinite, msg.x))
                 or not 1 <= msg.mode <= sc.n_modes):
             self.reject(self._in, int(k), f"state for k={k} with {len(msg.x)} entries and mode {msg.mode} is "
                         f"not step {self.next_k}'s finite n_x = {sc.n_x} state in a mode 1..{sc.n_modes}")
@@ -48,24 +49,14 @@ class AttackerNode(LoopNode):
         ch = self.attacker.step(int(k), x, cast(np.ndarray, np.int64(msg.mode)))  # batch shape ()
         # The measurement first: it is the loop's critical path; the event record can follow.
         if ch.delivered or self.mode != "realtime":  # real time: a DoS drop is a real drop
-            out = PlantState()
-            out.header = msg.header
-            out.k = k
             if ch.delivered:
-                out.x = ch.measured.tolist()
-                out.mode = msg.mode
-                out.strategy = msg.strategy
+                out = codec.PlantState(header=msg.header, k=k, x=codec.f64(ch.measured), mode=msg.mode,
+                                       strategy=msg.strategy)
             else:  # lost slot: nothing of the dropped packet (x, mode, strategy) goes through
-                out.mode = 0
-                out.strategy = 0
+                out = codec.PlantState(header=msg.header, k=k, x=codec.f64(()), mode=0, strategy=0)
             self.send(self._meas, out)
-        ev = AttackEvent()
-        stamp(ev.header, k, self.dt_ns)
-        ev.k = k
-        ev.deception = bool(ch.alpha)
-        ev.dos = bool(ch.beta)
-        ev.x_a = ch.x_a.tolist() if ch.alpha else []
-        self.send(self._events, ev)
+        self.send(self._events, codec.AttackEvent(header=codec.header(k, self.dt_ns), k=k, deception=bool(ch.alpha),
+                                                  dos=bool(ch.beta), x_a=codec.f64(ch.x_a if ch.alpha else ())))
 
 
 def make(done: Future) -> AttackerNode:

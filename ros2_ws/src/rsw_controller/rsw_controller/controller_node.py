@@ -15,8 +15,8 @@ import numpy as np
 from rclpy.task import Future
 
 from rsw_core import control, detect, monitor
-from rsw_graph import spin, topics
-from rsw_graph.base import LoopNode, stamp
+from rsw_graph import codec, spin, topics
+from rsw_graph.base import LoopNode
 from rsw_msgs.msg import ControlInput, DetectorStatus, MonitorAlarm, MonitorStatus, PlantState
 
 
@@ -94,12 +94,8 @@ class ControllerNode(LoopNode):
         self.xbar, self.sbar, u = control.step(
             sc.K, self.strategy_law, cast(np.ndarray, np.bool_(delivered)), measured,
             cast(np.ndarray, np.int64(msg.mode)), cast(np.ndarray, np.int64(msg.strategy)), self.xbar, self.sbar)
-        out = ControlInput()
-        stamp(out.header, msg.k, self.dt_ns)
-        out.k = msg.k
-        out.u = u.tolist()
-        out.controller_mode = int(self.sbar)
-        out.held = not delivered
+        out = codec.ControlInput(header=codec.header(msg.k, self.dt_ns), k=msg.k, u=codec.f64(u),
+                                 controller_mode=int(self.sbar), held=not delivered)
         self.send(self._pub, out)
         self._observe(int(msg.k), delivered, measured, int(msg.mode), u)
         self.next_k += 1
@@ -112,14 +108,13 @@ class ControllerNode(LoopNode):
         self.mon, st = monitor.step(self.mon_spec, self.mon, self._A, self._B, delivered, y.tolist(), mode,
                                     u.tolist())
         # One run's status is Python floats and ints already, of the message fields' types.
-        out = MonitorStatus(k=k, **{name: getattr(st, name) for name in MONITOR_FIELDS})
-        stamp(out.header, k, self.dt_ns)
+        out = codec.MonitorStatus(header=codec.header(k, self.dt_ns), k=k,
+                                  **{name: getattr(st, name) for name in MONITOR_FIELDS})
         self.send(self._mon_pub, out)
         for kind, raised in monitor.alarm_edges(before, int(st.alarm)):
             est, low, high, design = monitor.alarm_details(self.mon_spec, st, kind)
-            al = MonitorAlarm(k=k, kind=kind, raised=raised, estimate=float(est), low=float(low), high=float(high),
-                              design=float(design))
-            stamp(al.header, k, self.dt_ns)
+            al = codec.MonitorAlarm(header=codec.header(k, self.dt_ns), k=k, kind=kind, raised=raised,
+                                    estimate=float(est), low=float(low), high=float(high), design=float(design))
             self.send(self._alarm_pub, al)
             what = "raised" if raised else "cleared"
             self.get_logger().warning(f"monitor alarm {monitor.ALARM_NAMES[kind]} {what} at "
@@ -134,9 +129,9 @@ class ControllerNode(LoopNode):
                                             cast(np.ndarray, np.int64(mode)))
         detect.residual_control(self.res, u)
         self.det_state, stat, defined, alarm = self.det.step(self.det_state, z, tested)
-        out = DetectorStatus(k=k, tested=bool(tested), z=float(z), statistic=float(stat), defined=bool(defined),
-                             alarm=bool(alarm), threshold=float(self.det.threshold))
-        stamp(out.header, k, self.dt_ns)
+        out = codec.DetectorStatus(header=codec.header(k, self.dt_ns), k=k, tested=bool(tested), z=float(z),
+                                   statistic=float(stat), defined=bool(defined), alarm=bool(alarm),
+                                   threshold=float(self.det.threshold))
         self.send(self._det_pub, out)
         if alarm:
             self.get_logger().warning(f"detector {self.det.name} alarm at k={k}: statistic {float(stat):.4g} > "

@@ -21,12 +21,11 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from rsw_core import scenario as scn
-from rsw_graph import origin, params, topics
+from rsw_graph import codec, origin, params, topics
 from rsw_graph.params import RunParams
 
 GATE_PERIOD_S = 0.005
@@ -87,7 +86,6 @@ class LoopNode(Node):
         self.foreign: dict[str, int] = {}
         self._key = origin.key_from_env()
         self._rel: dict[str, str] = {}
-        self._kinds: dict[type, list[str]] = {}
         self._last_log: dict[str, float] = {}
         self._announced = False
         # The start gate (topics.READY): this participant's GUID prefix, the prefixes the run's other
@@ -139,14 +137,17 @@ class LoopNode(Node):
     def send(self, pub: Publisher, msg: object) -> None:
         """Publish; a failure is counted and reported, never raised into the loop.
 
-        With PUB_QOS a publish does not wait for any reader, so this should not happen; if DDS
+        An own message (rsw_graph.codec) goes out as its CDR bytes, tagged under the run key;
+        anything else (diagnostics, /clock, progress) as rclpy serializes it, untagged. With
+        PUB_QOS a publish does not wait for any reader, so a failure should not happen; if DDS
         refuses a sample anyway, the loop goes on (its own peers notice a missing step) and the
         file says why on /rsw/diagnostics.
         """
         try:
-            plain = self._plain(msg) if self._key is not None else None
-            if plain is not None:
-                pub.publish(origin.sign(self._key, self._relative(pub.topic_name), plain))  # type: ignore[arg-type]
+            if codec.is_message(msg):
+                data = codec.encode(msg)
+                pub.publish(data if self._key is None
+                            else origin.sign(self._key, self._relative(pub.topic_name), data))
             else:
                 pub.publish(msg)
         except (RuntimeError, InvalidHandle) as exc:  # rclpy's RCLError is a RuntimeError
@@ -160,17 +161,6 @@ class LoopNode(Node):
                     self._diagnose(DiagnosticStatus.ERROR, f"publish failed: {exc}", topic, -1,
                                    [KeyValue(key="publish_failures", value=str(n))])
 
-    def _plain(self, msg: object) -> bytes | None:
-        """The untagged CDR of an own message of a flat type (rsw_msgs), padding zeroed; else None (sent as is)."""
-        if getattr(getattr(msg, "header", None), "frame_id", None) != topics.FRAME_ID:
-            return None
-        cls = type(msg)
-        kinds = self._kinds.get(cls)
-        if kinds is None:
-            kinds = self._kinds[cls] = [v for f, v in cls.get_fields_and_field_types().items()  # type: ignore[attr-defined]
-                                        if f != "header"]
-        return origin.zero_padding(serialize_message(msg), kinds)
-
     def _relative(self, full: str) -> str:
         """'/ns/plant/state' -> 'plant/state' (what the origin tag binds: the same in every namespace)."""
         rel = self._rel.get(full)
@@ -182,21 +172,28 @@ class LoopNode(Node):
     def subscribe(self, cls: type, name: str, callback: Callable[[Any], None], qos: QoSProfile) -> Subscription:
         """A loop subscription that hands `callback` only the run's own messages (origin tag checked).
 
-        Anything else is counted per topic and reported (rate-limited) on /rsw/diagnostics: a
-        forged message, well-formed or not, never reaches the loop's checks or its state.
+        `callback` gets the message decoded by rsw_graph.codec. Anything else is counted per topic
+        and reported (rate-limited) on /rsw/diagnostics: a forged message, well-formed or not,
+        never reaches the loop's checks or its state. Without a run key (a node started by hand)
+        the origin is unknown and only bytes that do not decode are turned away.
         """
         key = self._key
-        if key is None:  # no run key (a node started by hand): origin unknown, content checks only
-            return self.create_subscription(cls, name, callback, qos)
+        decode = codec.decoder(cls)
         holder: list[Subscription] = []
 
         def on_raw(data: bytes) -> None:
             topic = holder[0].topic_name
-            plain = origin.verify(key, self._relative(topic), data)
-            if plain is None:
+            plain = data if key is None else origin.verify(key, self._relative(topic), data)
+            msg = None
+            if plain is not None:
+                try:
+                    msg = decode(plain)
+                except Exception:  # no such message (only without a key: tagged bytes are own ones)
+                    msg = None
+            if msg is None:
                 self.on_foreign(topic, len(data))
                 return
-            callback(deserialize_message(plain, cls))
+            callback(msg)
 
         holder.append(self.create_subscription(cls, name, on_raw, qos, raw=True))
         return holder[0]

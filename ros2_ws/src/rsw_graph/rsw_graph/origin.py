@@ -8,7 +8,8 @@ environment variable ENV, never a parameter or a topic), and each own message ca
 keyed BLAKE2b MAC (8 bytes, as hex) of its topic and its untagged bytes inside header.frame_id:
 "rsw" + 16 hex digits instead of "rsw". The tag's length is a multiple of 8, so removing it
 restores exactly the bytes of the untagged message (same CDR alignment after frame_id): the
-recorder writes those, and a recorded own message is byte for byte what it was before tags.
+recorder writes those, and a recorded own message is byte for byte what it was before tags
+(rsw_graph.codec writes the untagged bytes with zeroed padding, so they are reproducible).
 A peer on the domain sees tags but cannot make one for other contents without the key;
 replaying an own message is caught by the step-index checks (and the recorder's).
 """
@@ -43,78 +44,6 @@ def _tag(key: bytes, topic: str, plain: bytes) -> bytes:
     body = plain[4:].rstrip(b"\0")
     h = hashlib.blake2b(topic.encode() + b"\0" + plain[:2] + body, digest_size=TAG_LEN // 2, key=key)  # a MAC
     return h.hexdigest().encode()
-
-
-_SIZES = {"uint64": 8, "int64": 8, "double": 8, "uint32": 4, "int32": 4, "float": 4, "uint16": 2, "int16": 2,
-          "uint8": 1, "int8": 1, "boolean": 1, "octet": 1, "char": 1}
-
-
-def zero_padding(data: bytes, kinds: list[str]) -> bytes | None:
-    """`data` with its CDR alignment padding zeroed and cut to what DDS would send (4-byte padded).
-
-    rclpy's serialize_message leaves padding uninitialized and may report trailing bytes.
-
-    `kinds`: the field types after std_msgs/Header (rosidl names, e.g. 'uint64', 'sequence<double>');
-    None when a kind is not a flat one this walker knows. Zeroed padding makes the recorded bytes
-    of an own message the same as a plain publish's, so files stay reproducible.
-    """
-    order = _order(data)
-    key = (tuple(kinds), len(data), int.from_bytes(data[_LEN_AT:_LEN_AT + 4], order), order)  # type: ignore[arg-type]
-    plan = _PLANS.get(key)
-    if plan is None or not all(int.from_bytes(data[p:p + 4], order) == n for p, n in plan[0]):  # type: ignore[arg-type]
-        plan = _plan(data, kinds, order)
-        if plan is None:
-            return None
-        if len(_PLANS) < MAX_PLANS:
-            _PLANS[key] = plan
-    _checks, pads, end = plan
-    buf = bytearray(data[:end])
-    for lo, hi in pads:
-        buf[lo:hi] = bytes(hi - lo)
-    # The content ends at `end` (serialize_message may report a few bytes more); DDS pads to 4.
-    return bytes(buf) + bytes(-end % 4)
-
-
-# Where a message's padding lies depends only on its type, its frame_id's length and its sequences'
-# lengths, so the walk below runs once per such shape (a loop topic has one or two) and each message
-# then only has its sequence lengths compared: about 7 µs per message became about 1 (issue 15).
-_Plan = tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...], int]  # length checks, pads, end
-_PLANS: dict[tuple[tuple[str, ...], int, int, str], _Plan] = {}
-MAX_PLANS = 4096  # a peer cannot grow the cache without bound (own messages only reach it)
-
-
-def _plan(data: bytes, kinds: list[str], order: str) -> _Plan | None:
-    """The walk over the fields: where each sequence's length sits (and its value), where padding is."""
-    pos = _LEN_AT + 4 + int.from_bytes(data[_LEN_AT:_LEN_AT + 4], order)  # type: ignore[arg-type]
-    checks: list[tuple[int, int]] = []
-    pads: list[tuple[int, int]] = []
-
-    def align(n: int) -> None:
-        nonlocal pos
-        pad = (-(pos - 4)) % n
-        if pad:
-            pads.append((pos, pos + pad))
-        pos += pad
-
-    for kind in kinds:
-        seq = kind.startswith("sequence<") and kind.endswith(">")
-        size = _SIZES.get(kind[9:-1] if seq else kind)
-        if size is None:
-            return None
-        if seq:
-            align(4)
-            n = int.from_bytes(data[pos:pos + 4], order)  # type: ignore[arg-type]
-            checks.append((pos, n))
-            pos += 4
-            if n:
-                align(size)
-            pos += n * size
-        else:
-            align(size)
-            pos += size
-        if pos > len(data):
-            return None
-    return tuple(checks), tuple(pads), pos
 
 
 def _order(data: bytes) -> str:

@@ -8,14 +8,15 @@ from collections.abc import Callable
 from typing import cast
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.publisher import Publisher
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 
 from rsw_core import noise, plant, supervisor, switching
-from rsw_graph import spin, topics
-from rsw_graph.base import LoopNode, stamp
+from rsw_graph import codec, spin, topics
+from rsw_graph.base import LoopNode
 from rsw_msgs.msg import ControlInput, PlantState, PlantStep
 
 
@@ -106,20 +107,16 @@ class PlantNode(LoopNode):
             self.sup_state = supervisor.step(self.sup, self.sup_state, self.x, self.k)
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
-        msg = PlantState()
-        stamp(msg.header, self.k, self.dt_ns)
+        head = codec.header(self.k, self.dt_ns)
         if self._clock_pub is not None:
-            self.send(self._clock_pub, Clock(clock=msg.header.stamp))
-        msg.k = self.k
-        msg.x = self.x.tolist()
-        msg.mode = int(self.sigma[self.k])
-        msg.strategy = self.strategy
+            self.send(self._clock_pub, Clock(clock=Time(sec=head.stamp.sec, nanosec=head.stamp.nanosec)))
+        mode = int(self.sigma[self.k])
         if self._sensor is not None and self.k < self.scenario.steps:
-            sensed = PlantState()
-            sensed.header, sensed.k, sensed.mode, sensed.strategy = msg.header, msg.k, msg.mode, msg.strategy
-            sensed.x = self.noise.sensed(self.k, cast(np.ndarray, np.int64(msg.mode)), self.x).tolist()
-            self.send(self._sensor, sensed)
-        self.send(self._pub, msg)
+            sensed = self.noise.sensed(self.k, cast(np.ndarray, np.int64(mode)), self.x)
+            self.send(self._sensor, codec.PlantState(header=head, k=self.k, x=codec.f64(sensed), mode=mode,
+                                                     strategy=self.strategy))
+        self.send(self._pub, codec.PlantState(header=head, k=self.k, x=codec.f64(self.x), mode=mode,
+                                              strategy=self.strategy))
 
     def _on_control(self, msg: ControlInput) -> None:
         if self.finished:
@@ -147,12 +144,8 @@ class PlantNode(LoopNode):
         else:
             u = self._pending  # type: ignore[assignment]
         self._pending = None
-        rec = PlantStep()
-        stamp(rec.header, self.k, self.dt_ns)
-        rec.k = self.k
-        rec.u = u.tolist()
-        rec.deadline_miss = miss
-        rec.tick_ns = tick
+        rec = codec.PlantStep(header=codec.header(self.k, self.dt_ns), k=self.k, u=codec.f64(u), deadline_miss=miss,
+                              tick_ns=tick)
         self.send(self._applied, rec)
         self._last_u = u
         self._advance(u)
