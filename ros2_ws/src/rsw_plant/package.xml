@@ -11,7 +11,6 @@
   <exec_depend>rsw_core</exec_depend>
   <exec_depend>rsw_graph</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

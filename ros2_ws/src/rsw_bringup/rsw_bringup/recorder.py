@@ -46,7 +46,7 @@ from std_msgs.msg import UInt64
 from rsw_bringup import bagmeta, runinfo
 from rsw_bringup.live import LiveView
 from rsw_bringup.schemas import schema_text, type_hash
-from rsw_graph import origin, spin, topics
+from rsw_graph import local, origin, spin, topics
 from rsw_graph.base import LoopNode
 from rsw_msgs.msg import AttackEvent, ControlInput, DetectorStatus, MonitorAlarm, MonitorStatus, PlantState, PlantStep
 
@@ -171,6 +171,7 @@ class _Topic:
         self.nameless_looks: dict[str, int] = {}  # by GID: looks in a row its node had no name
         self.foreign = 0  # messages not from the run's own nodes (all of them, written or not)
         self.foreign_bytes = 0  # of those, written
+        self.local: local.Reader | None = None  # own messages from nodes of this process (rsw_graph.local)
 
 
 class RecorderNode(LoopNode):
@@ -214,6 +215,8 @@ class RecorderNode(LoopNode):
             sub = self.create_subscription(MSG_CLASSES[type_name], name, self._callback(t, primary=True), qos,
                                            raw=True)
             t.full = sub.topic_name
+            if key in topics.RECORDED or key == topics.CLOCK:  # what nodes send through rsw_graph.codec
+                t.local = local.BUS.reader(sub.topic_name, self._local_callback(t))
             self._topics[key] = t
             if key in per_step:
                 self.expect_publishers(sub, 1)
@@ -372,6 +375,8 @@ class RecorderNode(LoopNode):
         def on_message(data: bytes) -> None:
             if self.closed:
                 return
+            if primary and t.local is not None and t.local.is_echo(data):
+                return  # recorded from the local delivery already
             # A stop signal cannot interrupt this (spin.quiet_stop_signals): a message written is
             # a message counted, so rsw_result matches the file.
             self._record(t, data, primary)
@@ -379,6 +384,17 @@ class RecorderNode(LoopNode):
                 self.close()
 
         return on_message
+
+    def _local_callback(self, t: _Topic) -> Callable[[bytes, bytes], None]:
+        """A message a node of this process sent: recorded as if the primary subscription had it."""
+        def on_local(tagged: bytes, _plain: bytes) -> None:
+            if self.closed:
+                return
+            self._record(t, tagged, True)
+            if self._done_pending:
+                self.close()
+
+        return on_local
 
     def _record(self, t: _Topic, data: bytes, primary: bool) -> None:
         own, data = self._origin(t, data)
@@ -416,7 +432,9 @@ class RecorderNode(LoopNode):
             return
         if k < self.expected[t.key]:
             seen.add(k)
-            if self._progress_pub is not None and not self.closed:  # closing: nobody waits for it
+            # The steps held are the fewest of any per-step topic: only worth counting once this one is far enough.
+            if (self._progress_pub is not None and not self.closed  # closing: nobody waits for it
+                    and len(seen) >= self._progress_sent + topics.PROGRESS_EVERY):
                 held = min(len(v) for v in self._seen_k.values())
                 if held >= self._progress_sent + topics.PROGRESS_EVERY:
                     self._progress_sent = held

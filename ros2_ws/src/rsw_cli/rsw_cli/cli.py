@@ -312,7 +312,9 @@ def parser(command: str | None = None) -> argparse.ArgumentParser:
                    "N workers, default 2) or a scheduler address such as tcp://HOST:8786 (docs/CLUSTER.md)")
     r.add_argument("--resume", action="store_true", help="with --runs: continue an interrupted study in --out "
                    "(runs whose file holds a complete run are kept)")
-    r.add_argument("--in-process", action="store_true", help="compose all nodes in one process, one executor")
+    r.add_argument("--in-process", action="store_true",
+                   help="compose all nodes in one process, one executor; they hand each other messages "
+                        "directly, DDS carries them only to readers elsewhere")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 1..101)")
     r.add_argument("--namespace", default="/rsw", help="the nodes' namespace; topics are NS/plant/state, ... "
                    "(default /rsw). Anything after `--ros-args` at the end of the command line goes to every node")

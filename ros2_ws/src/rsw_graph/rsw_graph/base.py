@@ -25,7 +25,7 @@ from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from rsw_core import scenario as scn
-from rsw_graph import codec, origin, params, topics
+from rsw_graph import codec, local, origin, params, topics
 from rsw_graph.params import RunParams
 
 GATE_PERIOD_S = 0.005
@@ -137,17 +137,28 @@ class LoopNode(Node):
     def send(self, pub: Publisher, msg: object) -> None:
         """Publish; a failure is counted and reported, never raised into the loop.
 
-        An own message (rsw_graph.codec) goes out as its CDR bytes, tagged under the run key;
-        anything else (diagnostics, /clock, progress) as rclpy serializes it, untagged. With
+        An own message (rsw_graph.codec) goes out as its CDR bytes, tagged under the run key if it
+        has a header (/clock has none); anything else (diagnostics, progress) as rclpy serializes
+        it, untagged. Readers in this process get it directly (rsw_graph.local). With
         PUB_QOS a publish does not wait for any reader, so a failure should not happen; if DDS
         refuses a sample anyway, the loop goes on (its own peers notice a missing step) and the
         file says why on /rsw/diagnostics.
         """
         try:
             if codec.is_message(msg):
-                data = codec.encode(msg)
-                pub.publish(data if self._key is None
-                            else origin.sign(self._key, self._relative(pub.topic_name), data))
+                plain = codec.encode(msg)
+                data = (plain if self._key is None or not codec.has_header(msg)
+                        else origin.sign(self._key, self._relative(pub.topic_name), plain))
+                readers = local.BUS.readers(pub.topic_name)
+                if not readers:
+                    pub.publish(data)
+                    return
+                local.BUS.post(readers, data, plain)
+                # Over DDS as well only for readers elsewhere (each local reader has a DDS reader too).
+                if pub.get_subscription_count() > len(readers):
+                    for r in readers:
+                        r.expect_echo(data)
+                    pub.publish(data)
             else:
                 pub.publish(msg)
         except (RuntimeError, InvalidHandle) as exc:  # rclpy's RCLError is a RuntimeError
@@ -180,9 +191,12 @@ class LoopNode(Node):
         key = self._key
         decode = codec.decoder(cls)
         holder: list[Subscription] = []
+        mine: list[local.Reader | None] = [None]
 
         def on_raw(data: bytes) -> None:
             topic = holder[0].topic_name
+            if mine[0] is not None and mine[0].is_echo(data):
+                return  # delivered in this process already (rsw_graph.local)
             plain = data if key is None else origin.verify(key, self._relative(topic), data)
             msg = None
             if plain is not None:
@@ -195,7 +209,11 @@ class LoopNode(Node):
                 return
             callback(msg)
 
+        def on_local(_tagged: bytes, plain: bytes) -> None:
+            callback(decode(plain))  # sent by a node of this process: its origin is known
+
         holder.append(self.create_subscription(cls, name, on_raw, qos, raw=True))
+        mine[0] = local.BUS.reader(holder[0].topic_name, on_local)
         return holder[0]
 
     def on_foreign(self, topic: str, size: int) -> None:

@@ -28,7 +28,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rsw_graph import topics
 
 PACKAGE = "rsw_msgs"
-BASE_TYPES = ("builtin_interfaces/msg/Time", "std_msgs/msg/Header")  # what the rsw types use
+BASE_TYPES = ("builtin_interfaces/msg/Time", "std_msgs/msg/Header",  # what the rsw types use
+              "rosgraph_msgs/msg/Clock")  # the plant's /clock, one per step
 
 
 def _msg_file(type_name: str) -> Path:
@@ -57,6 +58,7 @@ def _store() -> Any:
 STORE = _store()
 Time: Any = STORE.types["builtin_interfaces/msg/Time"]
 Header: Any = STORE.types["std_msgs/msg/Header"]
+Clock: Any = STORE.types["rosgraph_msgs/msg/Clock"]
 PlantState: Any = STORE.types["rsw_msgs/msg/PlantState"]
 ControlInput: Any = STORE.types["rsw_msgs/msg/ControlInput"]
 AttackEvent: Any = STORE.types["rsw_msgs/msg/AttackEvent"]
@@ -83,6 +85,11 @@ def f64(values: Any) -> np.ndarray:
 def is_message(msg: object) -> bool:
     """True for a message of this module (rclpy's messages have no __msgtype__)."""
     return hasattr(msg, "__msgtype__")
+
+
+def has_header(msg: object) -> bool:
+    """A message with a std_msgs/Header, where the origin tag lives (rsw_graph.origin); /clock has none."""
+    return hasattr(msg, "header")
 
 
 def encode(msg: Any) -> bytes:

@@ -19,9 +19,11 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
+from rsw_graph import local
 from rsw_graph.exits import EXIT_ERROR, EXIT_USAGE
 
 TEARDOWN_S = 3.0
+LOCAL_CHECK_S = 0.25  # how soon an error under a local delivery (rsw_graph.local) ends the process
 NodeFactory = Callable[[Future], Node]
 # Called with the (still empty, filled as nodes are made) node list; returns its stop function.
 Watch = Callable[[list[Node]], Callable[[], None]]
@@ -77,6 +79,7 @@ def run(factories: Sequence[NodeFactory], argv: list[str], *, label: str = "rsw"
     quiet_stop_signals()
     rclpy.init(args=argv)
     executor = EventsExecutor()
+    local.BUS.attach(executor.create_task)  # the nodes made below hand each other own messages directly
     done = Future()
     nodes: list[Node] = []
     code = 0
@@ -90,7 +93,9 @@ def run(factories: Sequence[NodeFactory], argv: list[str], *, label: str = "rsw"
         # spin_until_future_complete without a timeout (and spin) stall the 7.1.6
         # EventsExecutor's timers; a finite timeout in a loop does not (measured here).
         while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=1.0)
+            executor.spin_until_future_complete(done, timeout_sec=LOCAL_CHECK_S)
+            if local.BUS.error is not None:  # a node's callback raised under a local delivery
+                raise local.BUS.error
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:
@@ -130,6 +135,7 @@ def run(factories: Sequence[NodeFactory], argv: list[str], *, label: str = "rsw"
             except Exception as exc:  # shutting down: report it and keep going
                 print(f"{label}: destroying {node.get_name()} failed: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
+        local.BUS.detach()
         watchdog.cancel()
     return code
 

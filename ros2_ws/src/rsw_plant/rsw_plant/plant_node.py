@@ -8,7 +8,6 @@ from collections.abc import Callable
 from typing import cast
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rclpy.publisher import Publisher
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -108,8 +107,9 @@ class PlantNode(LoopNode):
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
         head = codec.header(self.k, self.dt_ns)
+        # /clock first: the recorder's file is complete with x(N), so time N must be in by then.
         if self._clock_pub is not None:
-            self.send(self._clock_pub, Clock(clock=Time(sec=head.stamp.sec, nanosec=head.stamp.nanosec)))
+            self.send(self._clock_pub, codec.Clock(clock=head.stamp))
         mode = int(self.sigma[self.k])
         if self._sensor is not None and self.k < self.scenario.steps:
             sensed = self.noise.sensed(self.k, cast(np.ndarray, np.int64(mode)), self.x)
