@@ -109,8 +109,13 @@ def test_header_is_the_simulated_time_in_frame_rsw() -> None:
     assert (h.stamp.sec, h.stamp.nanosec, h.frame_id) == (1234, 500_000_000, "rsw")
 
 
-def test_f64_fixes_dtype_and_layout() -> None:
+def test_f64_is_a_read_only_float64_copy() -> None:
+    """What a reader in the same process gets (rsw_graph.local): the sender cannot change it afterwards."""
     col = np.arange(6, dtype=np.int32).reshape(3, 2)[:, 0]  # strided ints
     out = codec.f64(col)
     assert out.dtype == np.float64 and out.flags.c_contiguous and list(out) == [0.0, 2.0, 4.0]
+    x = np.array([1.0, 2.0])
+    kept = codec.f64(x)
+    x[0] = 9.0
+    assert list(kept) == [1.0, 2.0] and not kept.flags.writeable
     assert codec.f64(()).size == 0 and codec.f64([]).dtype == np.float64

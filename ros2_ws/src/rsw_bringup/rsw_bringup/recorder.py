@@ -385,19 +385,20 @@ class RecorderNode(LoopNode):
 
         return on_message
 
-    def _local_callback(self, t: _Topic) -> Callable[[bytes, bytes], None]:
+    def _local_callback(self, t: _Topic) -> Callable[[bytes, bytes, object], None]:
         """A message a node of this process sent: recorded as if the primary subscription had it."""
-        def on_local(tagged: bytes, _plain: bytes) -> None:
+        def on_local(_tagged: bytes, plain: bytes, _msg: object) -> None:
             if self.closed:
                 return
-            self._record(t, tagged, True)
+            self._record(t, plain, True, own_plain=True)
             if self._done_pending:
                 self.close()
 
         return on_local
 
-    def _record(self, t: _Topic, data: bytes, primary: bool) -> None:
-        own, data = self._origin(t, data)
+    def _record(self, t: _Topic, data: bytes, primary: bool, own_plain: bool = False) -> None:
+        """One received message; `own_plain`: untagged bytes a node of this process sent (no tag to check)."""
+        own, data = (True, data) if own_plain else self._origin(t, data)
         try:
             stamp_ns = cdr_stamp_ns(data)
         except (IndexError, ValueError):

@@ -29,6 +29,7 @@ from rsw_graph import codec, local, origin, params, topics
 from rsw_graph.params import RunParams
 
 GATE_PERIOD_S = 0.005
+GRAPH_LOOK_S = 0.05  # how often a sender with local readers asks the graph about readers elsewhere
 LOG_EVERY_S = 1.0  # a repeated warning (rejections, failed publishes) is logged at most this often per topic
 
 
@@ -53,6 +54,29 @@ def own_prefix(node: Node) -> bytes | None:
         return bytes(infos[0].endpoint_gid)[:12] if len(infos) == 1 else None
     finally:
         node.destroy_publisher(pub)
+
+
+class _Route:
+    """Where a publisher's own messages go, looked up once (rclpy's topic_name is a call into rcl)."""
+
+    def __init__(self, topic: str, relative: str) -> None:
+        self.relative = relative  # what the origin tag binds
+        self.readers = local.BUS.readers(topic)  # this process's readers (a live list)
+        self._look_at = 0.0
+        self._elsewhere = False
+
+    def elsewhere(self, pub: Publisher) -> bool:
+        """Whether the graph shows a matched reader outside this process (looked at every GRAPH_LOOK_S).
+
+        Each local reader has its DDS reader too, so more matched readers than local ones means one
+        elsewhere: another process of the run, a `ros2 topic echo`, a foreign peer. A reader that
+        appears waits at most GRAPH_LOOK_S for its first message, as it would for discovery.
+        """
+        now = time.monotonic()
+        if now >= self._look_at:
+            self._look_at = now + GRAPH_LOOK_S
+            self._elsewhere = pub.get_subscription_count() > len(self.readers)
+        return self._elsewhere
 
 
 class LoopNode(Node):
@@ -86,6 +110,7 @@ class LoopNode(Node):
         self.foreign: dict[str, int] = {}
         self._key = origin.key_from_env()
         self._rel: dict[str, str] = {}
+        self._routes: dict[Publisher, _Route] = {}
         self._last_log: dict[str, float] = {}
         self._announced = False
         # The start gate (topics.READY): this participant's GUID prefix, the prefixes the run's other
@@ -146,16 +171,18 @@ class LoopNode(Node):
         """
         try:
             if codec.is_message(msg):
+                route = self._routes.get(pub)
+                if route is None:
+                    route = self._routes[pub] = _Route(pub.topic_name, self._relative(pub.topic_name))
                 plain = codec.encode(msg)
                 data = (plain if self._key is None or not codec.has_header(msg)
-                        else origin.sign(self._key, self._relative(pub.topic_name), plain))
-                readers = local.BUS.readers(pub.topic_name)
-                if not readers:
+                        else origin.sign(self._key, route.relative, plain))
+                readers = route.readers
+                if not readers or not local.BUS.ok:
                     pub.publish(data)
                     return
-                local.BUS.post(readers, data, plain)
-                # Over DDS as well only for readers elsewhere (each local reader has a DDS reader too).
-                if pub.get_subscription_count() > len(readers):
+                local.BUS.post(readers, data, plain, msg)
+                if route.elsewhere(pub):
                     for r in readers:
                         r.expect_echo(data)
                     pub.publish(data)
@@ -209,8 +236,8 @@ class LoopNode(Node):
                 return
             callback(msg)
 
-        def on_local(_tagged: bytes, plain: bytes) -> None:
-            callback(decode(plain))  # sent by a node of this process: its origin is known
+        def on_local(_tagged: bytes, _plain: bytes, msg: Any) -> None:
+            callback(msg)  # sent by a node of this process: its origin is known, and what it decodes to
 
         holder.append(self.create_subscription(cls, name, on_raw, qos, raw=True))
         mine[0] = local.BUS.reader(holder[0].topic_name, on_local)

@@ -67,10 +67,6 @@ MonitorStatus: Any = STORE.types["rsw_msgs/msg/MonitorStatus"]
 MonitorAlarm: Any = STORE.types["rsw_msgs/msg/MonitorAlarm"]
 DetectorStatus: Any = STORE.types["rsw_msgs/msg/DetectorStatus"]
 
-_EMPTY = np.zeros(0)
-_EMPTY.flags.writeable = False
-
-
 def header(k: int, dt_ns: int) -> Any:
     """Header with stamp = simulated time k * sample_time and frame_id "rsw" (as rsw_graph.base.stamp)."""
     t = k * dt_ns
@@ -78,8 +74,15 @@ def header(k: int, dt_ns: int) -> Any:
 
 
 def f64(values: Any) -> np.ndarray:
-    """A float64[] field's value: rosbags writes the array's own bytes, so dtype and layout are fixed here."""
-    return np.ascontiguousarray(values, dtype=np.float64) if len(values) else _EMPTY
+    """A float64[] field's value: a read-only copy, float64 and contiguous.
+
+    rosbags writes the array's own bytes, so dtype and layout are fixed here; the copy is what a
+    reader in the same process gets (rsw_graph.local), so the sender cannot change it afterwards
+    and the reader cannot change it at all, as with bytes received over DDS.
+    """
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def is_message(msg: object) -> bool:
