@@ -30,6 +30,11 @@ With the loop or the sim suite, the monitor step (rsw_bench.bench_sim.monitor_st
 reported as top-level `monitor_step_us`; with the sim suite, the simulator's run-steps/s at
 10,000 x 1,000 as `sim_run_steps_per_s` (and per CPU second, `sim_run_steps_per_cpu_s`).
 
+The in-process loop runs IN_PROCESS_STEPS (4) times as many steps as the others: it does 4,000-5,500
+steps/s here since its nodes hand each other messages directly (rsw_graph.local), so at the
+default 3,000 its timed span (a long run's time less a fifth-length run's) was about 0.5 s, within
+the spread of start-up itself; three runs at 6,000 steps gave 2.35, 3.0 and 2.38 times the ring.
+
 Every measurement is taken REPEATS (2) times, loop runs and rings interleaved so that load
 from elsewhere on the machine hits both; each reported figure is the best of its repeats
 (the least disturbed), every repeat is in the JSON's details. On a shared 2-core machine
@@ -108,6 +113,9 @@ def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> d
         row["log_time"] = _state_log_rate(out)
         out.unlink(missing_ok=True)
     return row
+
+
+IN_PROCESS_STEPS = 4  # the in-process loop's steps per measurement, in multiples of --steps (see the docstring)
 
 
 def measure_loop(steps: int, layout: str, record: bool, work: Path, tag: str) -> dict[str, Any]:
@@ -538,7 +546,8 @@ def main(args: argparse.Namespace) -> int:
                     attempt("loop", measure_loop, steps, "processes", True, work, "processes-recorded")
                     attempt("loop_unrecorded", measure_loop, steps, "processes", False, work, "processes-unrecorded")
                     attempt("ring_single", measure_ring, "rclpy", steps, warmup, executor="single")
-                    attempt("in_process", measure_loop, steps, "in-process", True, work, "in-process-recorded")
+                    attempt("in_process", measure_loop, steps * IN_PROCESS_STEPS, "in-process", True, work,
+                            "in-process-recorded")
                 attempt("ring_udp", measure_ring, "udp", steps, warmup)
             if "realtime" in suites:
                 with tempfile.TemporaryDirectory(prefix="rsw-bench-rt-") as tmp:

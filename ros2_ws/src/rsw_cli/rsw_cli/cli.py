@@ -361,7 +361,8 @@ def parser(command: str | None = None) -> argparse.ArgumentParser:
                        "jitter); LMI compile/solve times; simulator and inspect speed; rsw stress per attack model; "
                        "exact moments; runs side by side; soak (opt-in).")
     b.add_argument("--steps", type=int, default=None,
-                   help="loop and parallel suites: steps (ring cycles) per measurement (default 3000)")
+                   help="loop and parallel suites: steps (ring cycles) per measurement (default 3000; the "
+                        "in-process loop 4 times as many)")
     b.add_argument("--only", help="comma-separated suites: " + ", ".join(BENCH_SUITES)
                    + " (default: all but soak and cluster)")
     b.add_argument("--soak-steps", type=int, default=None, help="soak suite: lockstep steps (default 100000)")
