@@ -39,6 +39,7 @@ def forge(node: rclpy.node.Node, seconds: float, steps: int) -> None:
     latest = [-1]
     node.create_subscription(PlantState, topics.relative(topics.STATE),
                              lambda m: latest.__setitem__(0, max(latest[0], m.k)), topics.DATA_QOS)
+    print("up", flush=True)  # the test starts the run now: our start-up no longer races the run
     deadline = time.monotonic() + 60
     while latest[0] < 20 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)

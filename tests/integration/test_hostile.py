@@ -96,14 +96,23 @@ def own_and_foreign(out: Path) -> tuple[dict[str, int], dict[str, int]]:
 
 def test_forged_well_formed_traffic_is_told_apart_by_origin(tmp_path: Path) -> None:
     """frame_id "rsw", x = 0, counting down from k = N, and the current step too (the forgery race)."""
-    out, steps = tmp_path / "forge.mcap", 1500
+    # The rogue is up before the run starts and forges once it has seen x(20): started together, a
+    # 1,500-step run once ended, beside a loop of runs, before any forgery arrived (issue 15's speed-up
+    # shortened the run; the rogue's own start-up is what takes the time).
+    out, steps = tmp_path / "forge.mcap", 3000
     dom = free_domain()
-    run = start(out, dom, steps)
-    rogue = subprocess.run([sys.executable, str(ROGUE), "forge", "--seconds", "5", "--steps", str(steps)],
-                           env=launcher.ros_env(dom), capture_output=True, text=True, timeout=120)
-    _, stderr = run.communicate(timeout=300)
+    rogue = subprocess.Popen([sys.executable, str(ROGUE), "forge", "--seconds", "5", "--steps", str(steps)],
+                             env=launcher.ros_env(dom), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert rogue.stdout is not None and rogue.stdout.readline().strip() == "up"
+        run = start(out, dom, steps)
+        _, stderr = run.communicate(timeout=300)
+        rogue_out, rogue_err = rogue.communicate(timeout=120)
+    finally:
+        rogue.kill()
+        rogue.wait()
     assert run.returncode == 0, stderr
-    assert "rogue sent" in rogue.stdout, rogue.stderr
+    assert "rogue sent" in rogue_out, rogue_err
     equals_simulator(out, steps)
     own, foreign = own_and_foreign(out)
     assert own["/rsw/plant/state"] == steps + 1 and own["/rsw/plant/control"] == steps
