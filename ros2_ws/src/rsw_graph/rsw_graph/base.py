@@ -217,14 +217,13 @@ class LoopNode(Node):
         """
         key = self._key
         decode = codec.decoder(cls)
-        holder: list[Subscription] = []
-        mine: list[local.Reader | None] = [None]
+        topic = rel = ""  # bound once the subscription exists (rclpy's topic_name is a call into rcl)
+        mine: local.Reader | None = None
 
         def on_raw(data: bytes) -> None:
-            topic = holder[0].topic_name
-            if mine[0] is not None and mine[0].is_echo(data):
+            if mine is not None and mine.is_echo(data):
                 return  # delivered in this process already (rsw_graph.local)
-            plain = data if key is None else origin.verify(key, self._relative(topic), data)
+            plain = data if key is None else origin.verify(key, rel, data)
             msg = None
             if plain is not None:
                 try:
@@ -239,9 +238,11 @@ class LoopNode(Node):
         def on_local(_tagged: bytes, _plain: bytes, msg: Any) -> None:
             callback(msg)  # sent by a node of this process: its origin is known, and what it decodes to
 
-        holder.append(self.create_subscription(cls, name, on_raw, qos, raw=True))
-        mine[0] = local.BUS.reader(holder[0].topic_name, on_local)
-        return holder[0]
+        sub = self.create_subscription(cls, name, on_raw, qos, raw=True)
+        topic = sub.topic_name
+        rel = self._relative(topic)
+        mine = local.BUS.reader(topic, on_local)
+        return sub
 
     def on_foreign(self, topic: str, size: int) -> None:
         """A message not from the run's own nodes: counted; a diagnostic at most once per second per topic."""

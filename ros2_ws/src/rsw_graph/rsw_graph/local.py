@@ -29,8 +29,7 @@ class Reader:
     local reader need not decode what it could only decode to the same values.
     """
 
-    def __init__(self, topic: str, handle: Callable[[bytes, bytes, Any], None]) -> None:
-        self.topic = topic
+    def __init__(self, handle: Callable[[bytes, bytes, Any], None]) -> None:
         self.handle = handle
         self._echoes: Counter[bytes] = Counter()
 
@@ -76,13 +75,13 @@ class Bus:
         """Register a local reader of `topic` (its full name); None when this process has no executor attached."""
         if self._schedule is None:
             return None
-        r = Reader(topic, handle)
+        r = Reader(handle)
         self._readers.setdefault(topic, []).append(r)
         return r
 
     def readers(self, topic: str) -> list[Reader]:
         """The local readers of `topic`: the live list (readers made later join it); [] after an error."""
-        return self._readers.setdefault(topic, []) if self._schedule is not None and self.error is None else []
+        return self._readers.setdefault(topic, []) if self.ok else []
 
     @property
     def ok(self) -> bool:
