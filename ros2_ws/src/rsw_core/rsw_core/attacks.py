@@ -20,7 +20,7 @@ import numpy as np
 # at run time, so the two modules may import each other in either order.
 from rsw_core import attack_models
 from rsw_core.attack_models.base import DeceptionProcess, DosProcess
-from rsw_core.linalg import Array, matvec, sqnorm
+from rsw_core.linalg import Array, matvec, modal, sqnorm
 from rsw_core.rng import Stream, stream
 
 if TYPE_CHECKING:
@@ -86,13 +86,15 @@ def flags(spec: AttackSpec, uniform: Array) -> tuple[BoolArray, BoolArray]:
 
 
 def _unit(v: Array) -> Array:
+    """v / ||v||, component by component (1-D operations: see linalg.matvec); e_1 for v = 0."""
     norm = np.sqrt(sqnorm(v))
-    safe = np.where(norm > 0.0, norm, 1.0)
-    out = v / safe[..., None]
+    pos = norm > 0.0
+    safe = np.where(pos, norm, 1.0)
+    out = np.empty(np.shape(v))
     # A zero normal draw has probability zero; map it to the first axis rather than NaN.
-    e1 = np.zeros_like(v)
-    e1[..., 0] = 1.0
-    return np.where((norm > 0.0)[..., None], out, e1)
+    for j in range(out.shape[-1]):
+        out[..., j] = np.where(pos, v[..., j] / safe, 1.0 if j == 0 else 0.0)
+    return out
 
 
 ADAPTIVE_ITERATIONS = 50
@@ -129,13 +131,13 @@ def adaptive_value(sc: Scenario, mats: tuple[Array, Array, Array], x: Array, sig
     """
     C, G, Gt_P = mats
     bound = sc.attack.bound
-    idx = np.asarray(sigma) - 1
-    c = matvec(C[idx], x)
-    grad0 = matvec(Gt_P[idx], c)
+    C_s, G_s, Gt_P_s = modal(C, sigma), modal(G, sigma), modal(Gt_P, sigma)
+    c = matvec(C_s, x)
+    grad0 = matvec(Gt_P_s, c)
     start = np.where((sqnorm(grad0) > 0.0)[..., None], grad0, direction)
     v = _unit(start) * bound
     for _ in range(ADAPTIVE_ITERATIONS):
-        g = matvec(Gt_P[idx], c + matvec(G[idx], v))
+        g = matvec(Gt_P_s, c + matvec(G_s, v))
         v = np.where((sqnorm(g) > 0.0)[..., None], _unit(g) * bound, v)
     return v
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rsw_core.linalg import Array, matvec
+from rsw_core.linalg import Array, matvec, modal
 
 IntArray = np.ndarray
 
@@ -19,13 +19,13 @@ def hold(delivered: np.ndarray, measured: Array, measured_mode: IntArray, xbar_p
 
 def feedback(K: Array, sbar: IntArray, xbar: Array) -> Array:
     """u = K_{sbar} xbar with 1-based modes; K is (m, n_u, n_x)."""
-    return matvec(K[np.asarray(sbar) - 1], xbar)
+    return matvec(modal(K, sbar), xbar)
 
 
 def switched_feedback(K: Array, strategy: IntArray, delivered: np.ndarray, measured: Array,
                       mode: IntArray) -> Array:
     """Section 3.2: Strategy 1 applies u = K_sigma xhat with xhat = 0 under DoS; Strategy 2 u = 0."""
-    u = matvec(K[np.asarray(mode) - 1], measured)
+    u = matvec(modal(K, mode), measured)
     on = np.asarray(delivered) & (np.asarray(strategy) == 1)
     return np.where(on[..., None], u, 0.0)
 

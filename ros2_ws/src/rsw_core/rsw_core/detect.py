@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from rsw_core.fields import ScenarioError
-from rsw_core.linalg import Array, matvec, sqnorm
+from rsw_core.linalg import Array, matvec, modal, sqnorm
 
 if TYPE_CHECKING:
     from rsw_core.scenario import Scenario  # scenario imports this module
@@ -77,8 +77,7 @@ class ResidualModel:
 
     def predict(self, y_prev: Array, u_prev: Array, q: np.ndarray) -> Array:
         """A_q y(k-1) + B_q u(k-1), (batch, n_x), from y_prev (batch, n_x), u_prev (batch, n_u), 1-based q."""
-        idx = np.asarray(q) - 1
-        return matvec(self.A[idx], y_prev) + matvec(self.B[idx], u_prev)
+        return matvec(modal(self.A, q), y_prev) + matvec(modal(self.B, q), u_prev)
 
     def distance(self, r: Array, q: np.ndarray, p: np.ndarray) -> Array:
         """z = r^T Sigma(q, p)^-1 r = ||Sigma^-1/2 r||^2, shape batch, for r (batch, n_x) and 1-based modes."""

@@ -15,11 +15,34 @@ Array = NDArray[np.float64]
 
 
 def matvec(m: Array, v: Array) -> Array:
-    """Return m @ v over leading batch axes: m is (..., r, c), v is (..., c)."""
-    acc = m[..., :, 0] * v[..., None, 0]
-    for j in range(1, m.shape[-1]):
-        acc = acc + m[..., :, j] * v[..., None, j]
-    return acc
+    """Return m @ v over leading batch axes: m is (..., r, c), v is (..., c).
+
+    Every entry is m[i, 0] v[0] + m[i, 1] v[1] + ... in this order, whatever the layout. A batch
+    is summed row by row on 1-D views: an elementwise operation whose innermost axis has length r
+    (2 here) costs numpy about 3 ns an element, a 1-D one a tenth of that (issue 15).
+    """
+    r, c = m.shape[-2:]
+    if m.ndim == 2 and v.ndim == 1:
+        acc = m[:, 0] * v[None, 0]
+        for j in range(1, c):
+            acc = acc + m[:, j] * v[None, j]
+        return acc
+    out = np.empty(np.broadcast_shapes(m.shape[:-2], v.shape[:-1]) + (r,))
+    for i in range(r):
+        row = m[..., i, 0] * v[..., 0]
+        for j in range(1, c):
+            row += m[..., i, j] * v[..., j]
+        out[..., i] = row
+    return out
+
+
+def modal(m: Array, sigma: np.ndarray | int) -> Array:
+    """m_sigma for 1-based modes of any batch shape: (m_modes, ...) -> (*sigma.shape, ...).
+
+    np.take, not m[sigma - 1]: fancy indexing copies the small per-mode blocks one by one, about
+    15x slower for a batch of 10,000 (issue 15); the values are the same.
+    """
+    return np.take(m, np.asarray(sigma) - 1, axis=0)
 
 
 def sqnorm(v: Array) -> Array:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rsw_core.linalg import Array, matvec
+from rsw_core.linalg import Array, matvec, modal
 from rsw_core.rng import Stream, stream
 
 
@@ -94,13 +94,13 @@ class Noise:
         """w(k) in mode sigma(k), or None without process noise."""
         if self.Lw is None or self.draws is None:
             return None
-        return matvec(self.Lw[np.asarray(sigma) - 1], self.draws.w[..., k, :])
+        return matvec(modal(self.Lw, sigma), self.draws.w[..., k, :])
 
     def measurement(self, k: int, sigma: np.ndarray) -> Array | None:
         """v(k) in mode sigma(k), or None without measurement noise."""
         if self.Lv is None or self.draws is None:
             return None
-        return matvec(self.Lv[np.asarray(sigma) - 1], self.draws.v[..., k, :])
+        return matvec(modal(self.Lv, sigma), self.draws.v[..., k, :])
 
     def sensed(self, k: int, sigma: np.ndarray, x: Array) -> Array:
         """y(k) = x(k) + v(k): what the sensor sends (x itself, the same array, without measurement noise)."""

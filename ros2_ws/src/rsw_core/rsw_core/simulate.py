@@ -78,48 +78,45 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
     nz = noise.Noise(sc.noise, s, first_run, R, n_steps, n)
     sigma = switching.time_schedule_batch(sc.switching, sc.n_modes, n_steps, s, R, first_run)
 
-    # Step-major buffers while stepping: step k of every run is one contiguous block.
-    x = np.empty((n_steps + 1, R, n))
-    u = np.empty((n_steps, R, m))
-    x_a = np.empty((n_steps, R, n))
-    y = np.empty((n_steps, R, n)) if sc.noise.measurement is not None else None
-    sbar_all = np.empty((n_steps, R), dtype=np.int64)
-    alpha = np.empty((n_steps, R), dtype=bool)
-    beta = np.empty((n_steps, R), dtype=bool)
-    sigma = np.ascontiguousarray(sigma.T)
+    # Run-major outputs, written a step at a time (strided); the loop itself works on contiguous per-step
+    # arrays. One buffer per field: step-major buffers transposed at the end took twice the memory and a
+    # quarter of the time at 10,000 x 1,000, in page faults and the transposing copy (issue 15).
+    x = np.empty((R, n_steps + 1, n))
+    u = np.empty((R, n_steps, m))
+    x_a = np.empty((R, n_steps, n))
+    y = np.empty((R, n_steps, n)) if sc.noise.measurement is not None else None
+    sbar_all = np.empty((R, n_steps), dtype=np.int64)
+    alpha = np.empty((R, n_steps), dtype=bool)
+    beta = np.empty((R, n_steps), dtype=bool)
 
     sup = sc.supervisor_spec()
     strategy_law = sup is not None  # == sc.strategy_law, the decision control.step acts on
-    strategy = np.ones((n_steps + 1, R), dtype=np.int64)
+    strategy = np.ones((R, n_steps + 1), dtype=np.int64)
     st = supervisor.initial(sup, sc.switching.initial_mode, (R,)) if sup is not None else None
 
-    x[0] = sc.x0
+    xk = np.broadcast_to(sc.x0, (R, n)).copy()
+    x[:, 0] = xk
     xbar = np.broadcast_to(sc.xbar0, (R, n)).copy()
-    sbar = sigma[0].copy()
+    sbar = sigma[:, 0].copy()
+    strat_k = strategy[:, 0]
     for k in range(n_steps + 1):
-        xk = x[k]
         if st is not None:
             st = supervisor.step(sup, st, xk, k)  # type: ignore[arg-type]
-            sigma[k], strategy[k] = st.mode, st.strategy
+            sigma[:, k], strategy[:, k] = st.mode, st.strategy
+            strat_k = np.ascontiguousarray(strategy[:, k])
+        sk = np.ascontiguousarray(sigma[:, k])
         if k == n_steps:
             break
-        yk = nz.sensed(k, sigma[k], xk)  # the attacker sees (and replaces) what the sensor sends
+        yk = nz.sensed(k, sk, xk)  # the attacker sees (and replaces) what the sensor sends
         if y is not None:
-            y[k] = yk
-        ch = attacker.step(k, yk, sigma[k])
-        xbar, sbar, uk = control.step(sc.K, strategy_law, ch.delivered, ch.measured, sigma[k], strategy[k],
-                                      xbar, sbar)
-        x[k + 1] = plant.step(sc.A, sc.B, sigma[k], xk, uk, nz.process(k, sigma[k]))
-        u[k], x_a[k], sbar_all[k] = uk, ch.x_a, sbar
-        alpha[k], beta[k] = ch.alpha, ch.beta
-    # Run-major, C-contiguous copies: reductions over runs downstream sum in the order they always did.
-    def runs_first(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(np.swapaxes(a, 0, 1))
-
-    beta_r = runs_first(beta)
-    return Trajectories(x=runs_first(x), sigma=runs_first(sigma), sigma_bar=runs_first(sbar_all), u=runs_first(u),
-                        alpha=runs_first(alpha), beta=beta_r, x_a=runs_first(x_a), held=beta_r.copy(),
-                        strategy=runs_first(strategy), y=None if y is None else runs_first(y))
+            y[:, k] = yk
+        ch = attacker.step(k, yk, sk)
+        xbar, sbar, uk = control.step(sc.K, strategy_law, ch.delivered, ch.measured, sk, strat_k, xbar, sbar)
+        xk = plant.step(sc.A, sc.B, sk, xk, uk, nz.process(k, sk))
+        x[:, k + 1], u[:, k], x_a[:, k], sbar_all[:, k] = xk, uk, ch.x_a, sbar
+        alpha[:, k], beta[:, k] = ch.alpha, ch.beta
+    return Trajectories(x=x, sigma=sigma, sigma_bar=sbar_all, u=u, alpha=alpha, beta=beta, x_a=x_a,
+                        held=beta.copy(), strategy=strategy, y=y)
 
 
 def monitor_run(sc: Scenario, t: Trajectories) -> dict[str, np.ndarray]:

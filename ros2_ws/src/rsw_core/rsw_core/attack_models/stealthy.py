@@ -25,7 +25,7 @@ import numpy as np
 from rsw_core import detect
 from rsw_core.attack_models.base import BoolArray, Kind, Nominal, Params, ParseContext
 from rsw_core.fields import ScenarioError, choice, integer, number
-from rsw_core.linalg import Array, matvec, sqnorm
+from rsw_core.linalg import Array, matvec, modal, sqnorm
 
 if TYPE_CHECKING:
     from rsw_core.scenario import AttackSpec, Scenario
@@ -100,9 +100,10 @@ class StealthyDeception:
             budget = np.minimum(self.det.budget(self.state), self.cap)
             rho = np.sqrt(np.maximum(budget, 0.0) * self.margin)
             L = self.model.root[np.asarray(self.res.q_prev) - 1, idx]
-            G = np.einsum("...ij,...jk->...ik", self.BK[idx], L)
-            Gt_P = np.einsum("...ji,...jk->...ik", G, self.P[idx])
-            c = matvec(sc.A[idx], x) + matvec(self.BK[idx], yhat)
+            BK = modal(self.BK, sigma)
+            G = np.einsum("...ij,...jk->...ik", BK, L)
+            Gt_P = np.einsum("...ji,...jk->...ik", G, modal(self.P, sigma))
+            c = matvec(modal(sc.A, sigma), x) + matvec(BK, yhat)
             s = _unit(matvec(Gt_P, c), _unit(direction, direction)) * rho[..., None]
             for _ in range(ITERATIONS):
                 g = matvec(Gt_P, c + matvec(G, s))
@@ -119,7 +120,7 @@ class StealthyDeception:
         z, tested, _ = detect.residual_step(self.model, self.res, np.ones(np.shape(x)[:-1], dtype=bool), sent,
                                             sigma)
         self.state, _, _, _ = self.det.step(self.state, z, tested)
-        detect.residual_control(self.res, matvec(sc.K[np.asarray(sigma) - 1], sent))
+        detect.residual_control(self.res, matvec(modal(sc.K, sigma), sent))
         return np.full(np.shape(x)[:-1], active, dtype=bool), x_a
 
 
