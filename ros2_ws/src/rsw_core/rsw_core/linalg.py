@@ -27,7 +27,7 @@ def matvec(m: Array, v: Array) -> Array:
         for j in range(1, c):
             acc = acc + m[:, j] * v[None, j]
         return acc
-    out = np.empty(np.broadcast_shapes(m.shape[:-2], v.shape[:-1]) + (r,))
+    out = np.empty((*np.broadcast_shapes(m.shape[:-2], v.shape[:-1]), r))
     for i in range(r):
         row = m[..., i, 0] * v[..., 0]
         for j in range(1, c):
