@@ -92,7 +92,7 @@ def _unit(v: Array) -> Array:
     safe = np.where(pos, norm, 1.0)
     out = np.empty(np.shape(v))
     # A zero normal draw has probability zero; map it to the first axis rather than NaN.
-    for j in range(out.shape[-1]):
+    for j in range(v.shape[-1]):
         out[..., j] = np.where(pos, v[..., j] / safe, 1.0 if j == 0 else 0.0)
     return out
 
