@@ -8,9 +8,7 @@ and keeps one message per step on one topic, so there is no cross-topic ordering
 from __future__ import annotations
 
 import math
-from typing import cast
 
-import numpy as np
 from rclpy.task import Future
 
 from rsw_core import attacks
@@ -45,8 +43,7 @@ class AttackerNode(LoopNode):
                         f"not step {self.next_k}'s finite n_x = {sc.n_x} state in a mode 1..{sc.n_modes}")
             return
         self.next_k += 1
-        x = np.asarray(msg.x, dtype=np.float64)
-        ch = self.attacker.step(int(k), x, cast(np.ndarray, np.int64(msg.mode)))  # batch shape ()
+        ch = self.attacker.step_one(int(k), msg.x.tolist(), int(msg.mode))  # one run as Python floats
         # The measurement first: it is the loop's critical path; the event record can follow.
         if ch.delivered or self.mode != "realtime":  # real time: a DoS drop is a real drop
             if ch.delivered:

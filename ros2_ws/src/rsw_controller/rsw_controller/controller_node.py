@@ -53,8 +53,10 @@ class ControllerNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("rsw_controller")
         sc = self.scenario
-        self.xbar = sc.xbar0.copy()
-        self.sbar: np.ndarray = cast(np.ndarray, np.int64(sc.switching.initial_mode))
+        # One run as Python floats and ints (control.step_one, monitor.step's scalar binding).
+        self.xbar: list[float] = sc.xbar0.tolist()
+        self.sbar = int(sc.switching.initial_mode)
+        self._K = sc.K.tolist()
         self.next_k = 0
         self.strategy_law = sc.strategy_law
         self._pub = self.create_publisher(ControlInput, topics.relative(topics.CONTROL), topics.PUB_QOS)
@@ -81,7 +83,7 @@ class ControllerNode(LoopNode):
         sc = self.scenario
         if self.mode == "realtime" and msg.k > self.next_k:
             for k in lost_slots(self.next_k, int(msg.k), sc.steps):  # the slots in between were dropped for real
-                self._observe(k, False, self.xbar, 0, np.zeros(self.scenario.n_u))
+                self._observe(k, False, self.xbar, 0, [0.0] * self.scenario.n_u)
                 self.next_k = k + 1
         reason = validate_measurement(msg, self.next_k, sc.n_x, sc.n_modes, sc.steps)
         if reason:
@@ -89,24 +91,21 @@ class ControllerNode(LoopNode):
             self.reject(topics.MEASUREMENT, int(msg.k), reason)
             return
         delivered = len(msg.x) > 0
-        measured = np.asarray(msg.x, dtype=np.float64) if delivered else self.xbar
-        # numpy scalars: control.step takes any batch shape, () here (the casts only inform mypy)
-        self.xbar, self.sbar, u = control.step(
-            sc.K, self.strategy_law, cast(np.ndarray, np.bool_(delivered)), measured,
-            cast(np.ndarray, np.int64(msg.mode)), cast(np.ndarray, np.int64(msg.strategy)), self.xbar, self.sbar)
+        measured: list[float] = msg.x.tolist() if delivered else self.xbar
+        self.xbar, self.sbar, u = control.step_one(self._K, self.strategy_law, delivered, measured, int(msg.mode),
+                                                   int(msg.strategy), self.xbar, self.sbar)
         out = codec.ControlInput(header=codec.header(msg.k, self.dt_ns), k=msg.k, u=codec.f64(u),
-                                 controller_mode=int(self.sbar), held=not delivered)
+                                 controller_mode=self.sbar, held=not delivered)
         self.send(self._pub, out)
         self._observe(int(msg.k), delivered, measured, int(msg.mode), u)
         self.next_k += 1
 
-    def _observe(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
+    def _observe(self, k: int, delivered: bool, y: list[float], mode: int, u: list[float]) -> None:
         """One step of the monitor (and the detector); its status every step, an alarm message when a bit changes."""
         if self.det is not None:
             self._detect(k, delivered, y, mode, u)
         before = int(self.mon.alarm)
-        self.mon, st = monitor.step(self.mon_spec, self.mon, self._A, self._B, delivered, y.tolist(), mode,
-                                    u.tolist())
+        self.mon, st = monitor.step(self.mon_spec, self.mon, self._A, self._B, delivered, y, mode, u)
         # One run's status is Python floats and ints already, of the message fields' types.
         out = codec.MonitorStatus(header=codec.header(k, self.dt_ns), k=k,
                                   **{name: getattr(st, name) for name in MONITOR_FIELDS})
@@ -122,12 +121,12 @@ class ControllerNode(LoopNode):
                                       f"vs design {design:.4g}")
 
 
-    def _detect(self, k: int, delivered: bool, y: np.ndarray, mode: int, u: np.ndarray) -> None:
+    def _detect(self, k: int, delivered: bool, y: list[float], mode: int, u: list[float]) -> None:
         """The detector's step on slot k (batch (), the simulator's code): its status every step."""
         assert self.det is not None
-        z, tested, _ = detect.residual_step(self.res_model, self.res, cast(np.ndarray, np.bool_(delivered)), y,
-                                            cast(np.ndarray, np.int64(mode)))
-        detect.residual_control(self.res, u)
+        z, tested, _ = detect.residual_step(self.res_model, self.res, cast(np.ndarray, np.bool_(delivered)),
+                                            np.asarray(y, np.float64), cast(np.ndarray, np.int64(mode)))
+        detect.residual_control(self.res, np.asarray(u, np.float64))
         self.det_state, stat, defined, alarm = self.det.step(self.det_state, z, tested)
         out = codec.DetectorStatus(header=codec.header(k, self.dt_ns), k=k, tested=bool(tested), z=float(z),
                                    statistic=float(stat), defined=bool(defined), alarm=bool(alarm),

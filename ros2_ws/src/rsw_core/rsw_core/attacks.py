@@ -11,8 +11,9 @@ from the scenario through the registry.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ import numpy as np
 # at run time, so the two modules may import each other in either order.
 from rsw_core import attack_models
 from rsw_core.attack_models.base import DeceptionProcess, DosProcess
-from rsw_core.linalg import Array, matvec, modal, sqnorm
+from rsw_core.linalg import Array, csqnorm, matvec, modal, sqnorm
 from rsw_core.rng import Stream, stream
 
 if TYPE_CHECKING:
@@ -97,6 +98,14 @@ def _unit(v: Array) -> Array:
     return out
 
 
+def _unit_one(v: list[float]) -> list[float]:
+    """`_unit` of one vector as Python floats: the same divisions, the same e_1 for v = 0."""
+    norm = math.sqrt(csqnorm(v))
+    if norm > 0.0:
+        return [c / norm for c in v]
+    return [1.0] + [0.0] * (len(v) - 1)
+
+
 ADAPTIVE_ITERATIONS = 50
 
 
@@ -161,6 +170,24 @@ def deception_value(spec: AttackSpec, x: Array, direction: Array, radius: Array)
     raise ValueError(f"unknown deception generator {spec.generator!r}")
 
 
+def deception_value_one(spec: AttackSpec, x: list[float], direction: list[float], radius: float) -> list[float]:
+    """`deception_value` for one run as Python floats (the attacker node): the same products."""
+    bound = spec.bound
+    if spec.generator == "ball":
+        scale = bound * radius
+        return [c * scale for c in _unit_one(direction)]
+    if spec.generator == "sphere":
+        return [c * bound for c in _unit_one(direction)]
+    if spec.generator == "worst_case":
+        if math.sqrt(csqnorm(x)) > 0.0:
+            return [-c * bound for c in _unit_one(x)]
+        return [c * bound for c in _unit_one(direction)]
+    if spec.generator == "constant":
+        assert spec.constant is not None
+        return [float(c) for c in spec.constant]
+    raise ValueError(f"no one-run form of the deception generator {spec.generator!r}")
+
+
 @dataclass(frozen=True)
 class ChannelOutput:
     """One step of the attacked channel, each field of batch shape (x_a, measured: (..., n_x))."""
@@ -191,6 +218,7 @@ class Attacker:
         self.draws = draws
         self.dos: DosProcess = attack_models.DOS_MODELS[sc.attack.dos.model].process(sc, batch)
         self.deception: DeceptionProcess = attack_models.DECEPTION_MODELS[sc.attack.deception.model].process(sc, batch)
+        self._one: tuple[list[Any], list[Any], list[Any]] | None = None  # the draws as lists, for step_one
 
     def step(self, k: int, x: Array, sigma: np.ndarray) -> ChannelOutput:
         """Step k of the channel: beta from the DoS process, then alpha and x_a from the deception.
@@ -203,3 +231,40 @@ class Attacker:
         alpha = np.asarray(alpha)
         measured = np.where(alpha[..., None], x_a, x)
         return ChannelOutput(alpha=alpha, beta=beta, x_a=x_a, delivered=~beta, measured=measured)
+
+    def step_one(self, k: int, x: list[float], sigma: int) -> ChannelOne:
+        """`step` for one run (batch ()) as Python floats: the attacker node's path, the same values.
+
+        A model whose process has `step_one` (the paper's Bernoulli ones) is called with floats; any
+        other is called through `step` on arrays and its result converted, so a plug-in needs only
+        the array contract.
+        """
+        if self._one is None:
+            d = self.draws
+            self._one = (d.uniform.tolist(), d.direction.tolist(), d.radius.tolist())
+        uniform, direction, radius = self._one[0][k], self._one[1][k], self._one[2][k]
+        dos_one = getattr(self.dos, "step_one", None)
+        dec_one = getattr(self.deception, "step_one", None)
+        if dos_one is not None:
+            beta = bool(dos_one(k, sigma, uniform))
+        else:
+            beta = bool(self.dos.step(k, np.int64(sigma), self.draws.uniform[..., k, :]))  # type: ignore[arg-type]
+        if dec_one is not None:
+            alpha, x_a = dec_one(k, x, sigma, uniform, direction, radius)
+        else:
+            a, xa = self.deception.step(k, np.asarray(x, np.float64), np.int64(sigma),  # type: ignore[arg-type]
+                                        *self.draws.at(k))
+            alpha, x_a = bool(a), np.asarray(xa, np.float64).tolist()
+        return ChannelOne(alpha=bool(alpha), beta=beta, x_a=list(x_a), delivered=not beta,
+                          measured=list(x_a) if alpha else list(x))
+
+
+@dataclass(frozen=True)
+class ChannelOne:
+    """`ChannelOutput` of one run as Python values (Attacker.step_one)."""
+
+    alpha: bool
+    beta: bool
+    x_a: list[float]
+    delivered: bool
+    measured: list[float]

@@ -8,6 +8,9 @@ of one and a batch of ten thousand give identical floats.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,10 +31,8 @@ def matvec(m: Array, v: Array) -> Array:
             acc = acc + m[:, j] * v[None, j]
         return acc
     out = np.empty((*np.broadcast_shapes(m.shape[:-2], v.shape[:-1]), r))
-    for i in range(r):
-        row = m[..., i, 0] * v[..., 0]
-        for j in range(1, c):
-            row += m[..., i, j] * v[..., j]
+    rows = cmatvec([[m[..., i, j] for j in range(c)] for i in range(r)], [v[..., j] for j in range(c)])
+    for i, row in enumerate(rows):
         out[..., i] = row
     return out
 
@@ -59,4 +60,30 @@ def quad(v: Array, m: Array) -> Array:
     acc = v[..., 0] * mv[..., 0]
     for j in range(1, v.shape[-1]):
         acc = acc + v[..., j] * mv[..., j]
+    return acc
+
+
+# ---------------------------------------------------------------- on components
+# One run in a node is a few Python floats: numpy on 0-d or length-2 arrays costs about 1 us an
+# operation, a float operation about 30 ns. These take a vector as its components (floats, or
+# arrays of one batch shape) and a matrix as rows of components, and sum in the order matvec and
+# sqnorm do, so one run as floats equals its row of a batch bit for bit (IEEE + and *, issue 15).
+
+
+def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
+    """matvec's fixed-order sums on components: entry i is m[i][0] v[0] + m[i][1] v[1] + ..."""
+    out = []
+    for row in m:
+        acc = row[0] * v[0]
+        for j in range(1, len(v)):
+            acc = acc + row[j] * v[j]
+        out.append(acc)
+    return out
+
+
+def csqnorm(v: Sequence[Any]) -> Any:
+    """sqnorm's fixed-order sum on components."""
+    acc = v[0] * v[0]
+    for c in v[1:]:
+        acc = acc + c * c
     return acc

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from rsw_core.linalg import Array
+from rsw_core.linalg import Array, cmatvec, csqnorm
 
 IntArray = np.ndarray
 
@@ -207,25 +207,6 @@ def _window_estimate(spec: MonitorSpec, ops: _Ops, memo: dict[Any, tuple[Any, ..
     return hit
 
 
-def _sqnorm(v: Sequence[Any]) -> Any:
-    """linalg.sqnorm's fixed-order sum, on a vector given as its components."""
-    acc = v[0] * v[0]
-    for c in v[1:]:
-        acc = acc + c * c
-    return acc
-
-
-def _matvec(m: Any, v: Sequence[Any]) -> list[Any]:
-    """linalg.matvec's fixed-order sums, on components: m[i][j] (scalars or batch arrays) times v[j]."""
-    out = []
-    for row in m:
-        acc = row[0] * v[0]
-        for j in range(1, len(v)):
-            acc = acc + row[j] * v[j]
-        out.append(acc)
-    return out
-
-
 def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]], B: Array | list[list[list[float]]],
          delivered: bool | np.ndarray, y: Sequence[float] | Array, mode: int | np.ndarray,
          u: Sequence[float] | Array) -> tuple[MonitorState, MonitorStatus]:
@@ -261,18 +242,18 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
         B_s = [[B_all[..., i, j] for j in range(B_all.shape[-1])] for i in range(B_all.shape[-2])]
     where, sqrt = ops.where, ops.sqrt
     pred0 = st.pred
-    r = sqrt(_sqnorm([a - b for a, b in zip(y_c, pred0, strict=True)]))
-    ok = r <= spec.tol * (1.0 + sqrt(_sqnorm(pred0)))
+    r = sqrt(csqnorm([a - b for a, b in zip(y_c, pred0, strict=True)]))
+    ok = r <= spec.tol * (1.0 + sqrt(csqnorm(pred0)))
     testable = d & st.have
     test = testable & st.verified
     flag = test & (ok ^ True)
-    beyond = flag & (sqrt(_sqnorm(y_c)) > spec.bound * (1.0 + 1e-12))
+    beyond = flag & (sqrt(csqnorm(y_c)) > spec.bound * (1.0 + 1e-12))
     lost = d ^ True
     verdict = where(lost, VERDICT_LOST, where(flag, VERDICT_FLAGGED, where(test, VERDICT_CONSISTENT,
                                                                             VERDICT_UNTESTED)))
     # A flagged packet is ignored: the verified prediction is the true state and stays the anchor.
     anchor = [where(flag, p, v) for p, v in zip(pred0, y_c, strict=True)]
-    pred = [a + b for a, b in zip(_matvec(A_s, anchor), _matvec(B_s, u_c), strict=True)]
+    pred = [a + b for a, b in zip(cmatvec(A_s, anchor), cmatvec(B_s, u_c), strict=True)]
     # Every run of a batch has seen the same number of slots, so one ring position serves all.
     idx = (int(np.ravel(st.slots)[0]) if np.size(st.slots) else 0) if ops is BATCH else st.slots
     idx %= spec.window

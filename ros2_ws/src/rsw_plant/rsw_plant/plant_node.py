@@ -40,7 +40,8 @@ class PlantNode(LoopNode):
         sc = self.scenario
         self.sigma = switching.time_schedule(sc.switching, sc.n_modes, sc.steps, sc.seed, self.run_index)
         self.k = 0
-        self.x = sc.x0.copy()
+        self.x: list[float] = sc.x0.tolist()  # one run as Python floats (plant.step_one)
+        self._A, self._B = sc.A.tolist(), sc.B.tolist()
         # Under the state/mixed laws the supervisor decides sigma(k) and the strategy from x(k).
         self.sup = sc.supervisor_spec()
         self.sup_state = supervisor.initial(self.sup, sc.switching.initial_mode, ()) if self.sup else None
@@ -68,8 +69,8 @@ class PlantNode(LoopNode):
         if self.record and self.mode == "lockstep":
             self.create_subscription(UInt64, topics.relative(topics.PROGRESS), self._on_progress, topics.DATA_QOS)
         self.on_finished: Callable[[], None] | None = None
-        self._pending: np.ndarray | None = None  # real time: u(k) received before the tick
-        self._last_u = np.zeros(sc.n_u)
+        self._pending: list[float] | None = None  # real time: u(k) received before the tick
+        self._last_u = [0.0] * sc.n_u
         self.misses = 0
         # Lockstep runs carry simulated time on /clock (one per step, k * sample_time), so ROS tools
         # and the recording replay at simulated speed; real-time runs live on the wall clock.
@@ -103,7 +104,7 @@ class PlantNode(LoopNode):
             self._held = True  # published when the recorder catches up (_on_progress)
             return
         if self.sup is not None and self.sup_state is not None:
-            self.sup_state = supervisor.step(self.sup, self.sup_state, self.x, self.k)
+            self.sup_state = supervisor.step(self.sup, self.sup_state, np.asarray(self.x), self.k)
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
         head = codec.header(self.k, self.dt_ns)
@@ -112,7 +113,7 @@ class PlantNode(LoopNode):
             self.send(self._clock_pub, codec.Clock(clock=head.stamp))
         mode = int(self.sigma[self.k])
         if self._sensor is not None and self.k < self.scenario.steps:
-            sensed = self.noise.sensed(self.k, cast(np.ndarray, np.int64(mode)), self.x)
+            sensed = self.noise.sensed(self.k, cast(np.ndarray, np.int64(mode)), np.asarray(self.x))
             self.send(self._sensor, codec.PlantState(header=head, k=self.k, x=codec.f64(sensed), mode=mode,
                                                      strategy=self.strategy))
         self.send(self._pub, codec.PlantState(header=head, k=self.k, x=codec.f64(self.x), mode=mode,
@@ -126,7 +127,7 @@ class PlantNode(LoopNode):
         if reason:
             self.reject(topics.CONTROL, int(msg.k), reason)
             return
-        u = np.asarray(msg.u, dtype=np.float64)
+        u: list[float] = msg.u.tolist()
         if self.mode == "realtime":
             self._pending = u  # applied at the next tick, if it is still step k then
             return
@@ -140,7 +141,7 @@ class PlantNode(LoopNode):
         miss = self._pending is None
         if miss:
             self.misses += 1
-            u = self._last_u if self.on_miss == "hold" else np.zeros(self.scenario.n_u)
+            u = self._last_u if self.on_miss == "hold" else [0.0] * self.scenario.n_u
         else:
             u = self._pending  # type: ignore[assignment]
         self._pending = None
@@ -150,9 +151,11 @@ class PlantNode(LoopNode):
         self._last_u = u
         self._advance(u)
 
-    def _advance(self, u: np.ndarray) -> None:
+    def _advance(self, u: list[float]) -> None:
         sc = self.scenario
-        self.x = plant.step(sc.A, sc.B, self.sigma[self.k], self.x, u, self.noise.process(self.k, self.sigma[self.k]))
+        mode = int(self.sigma[self.k])
+        w = self.noise.process(self.k, cast(np.ndarray, np.int64(mode)))
+        self.x = plant.step_one(self._A, self._B, mode, self.x, u, None if w is None else w.tolist())
         self.k += 1
         self._publish()
         if self.k >= sc.steps:

@@ -39,6 +39,17 @@ class BernoulliDeception:
             return alpha, attacks.adaptive_value(self.sc, self.mats, x, sigma, direction)
         return alpha, attacks.deception_value(spec, x, direction, radius)
 
+    def step_one(self, k: int, x: list[float], sigma: int, uniform: list[float], direction: list[float],
+                 radius: float) -> tuple[bool, list[float]]:
+        """`step` for one run as Python floats (attacks.Attacker.step_one): the same values."""
+        spec = self.sc.attack
+        alpha = uniform[0] < spec.alpha_bar
+        if self.mats is not None:  # the ascent has no float form: arrays, converted
+            v = attacks.adaptive_value(self.sc, self.mats, np.asarray(x, np.float64),
+                                       np.int64(sigma), np.asarray(direction, np.float64))  # type: ignore[arg-type]
+            return alpha, v.tolist()
+        return alpha, attacks.deception_value_one(spec, x, direction, radius)
+
 
 class Plugin(Nominal):
     """attack.deception: {model: bernoulli}, or no deception block at all."""

@@ -33,6 +33,13 @@ class BernoulliDos:
         """beta(k), shape batch: the Bernoulli drop of the DosProcess contract."""
         return attacks.beta_flag(self.spec, uniform)
 
+    def step_one(self, k: int, sigma: int, uniform: list[float]) -> bool:
+        """`step` for one run as Python floats (attacks.Attacker.step_one): the same comparisons."""
+        spec = self.spec
+        if spec.dependent:
+            return spec.alpha_bar <= uniform[0] < spec.alpha_bar + spec.beta_bar
+        return uniform[1] < spec.beta_bar
+
 
 class Plugin(Nominal):
     """attack.dos: {model: bernoulli}, or no dos block at all."""
