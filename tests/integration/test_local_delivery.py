@@ -78,12 +78,12 @@ def test_an_error_under_a_local_delivery_fails_the_process_with_its_message(capf
     def factory(done: Future) -> rclpy.node.Node:
         node = rclpy.create_node("rsw_local_probe", namespace="/rsw_local_probe")
 
-        def bad(_tagged: bytes, _plain: bytes, _msg: object) -> None:
+        def bad(_plain: bytes, _msg: object) -> None:
             raise Boom("raised in a local reader")
 
         r = local.BUS.reader("/rsw_local_probe/t", bad)
         assert r is not None
-        local.BUS.post([r], b"", b"", None)
+        local.BUS.post([r], b"", None)
         return node
 
     code = spin.run([factory], ["probe"], label="probe", where="probe")

@@ -25,11 +25,11 @@ def _run(tasks: list[Callable[[], None]], limit: int = 10_000) -> int:
 def test_messages_reach_local_readers_in_order_and_never_inside_the_senders_call() -> None:
     bus, tasks = _bus()
     got: list[tuple[str, bytes]] = []
-    a = bus.reader("/rsw/a", lambda t, p, m: got.append(("a", p)))
-    b = bus.reader("/rsw/a", lambda t, p, m: got.append(("b", p)))
+    a = bus.reader("/rsw/a", lambda p, m: got.append(("a", p)))
+    b = bus.reader("/rsw/a", lambda p, m: got.append(("b", p)))
     assert a is not None and b is not None and bus.readers("/rsw/a") == [a, b] and bus.readers("/rsw/x") == []
-    bus.post([a, b], b"T1", b"1", None)
-    bus.post([a, b], b"T2", b"2", None)
+    bus.post([a, b], b"1", None)
+    bus.post([a, b], b"2", None)
     assert got == [] and len(tasks) == 1  # one task for the batch, nothing run yet
     _run(tasks)
     assert got == [("a", b"1"), ("b", b"1"), ("a", b"2"), ("b", b"2")]
@@ -41,15 +41,15 @@ def test_a_closed_loop_yields_to_the_executor_every_batch() -> None:
     seen: list[int] = []
     ring: list[local.Reader] = []
 
-    def hop(_tagged: bytes, _plain: bytes, k: int) -> None:
+    def hop(_plain: bytes, k: int) -> None:
         seen.append(k)
         if k < 1000:
-            bus.post(ring, b"", b"", k + 1)
+            bus.post(ring, b"", k + 1)
 
     r = bus.reader("/rsw/ring", hop)
     assert r is not None
     ring.append(r)
-    bus.post(ring, b"", b"", 0)
+    bus.post(ring, b"", 0)
     n = _run(tasks)
     assert seen == list(range(1001))
     assert n == -(-1001 // local.BATCH)  # ceil: one task per BATCH deliveries
@@ -59,7 +59,7 @@ def test_an_error_in_a_reader_stops_delivery_and_is_kept_for_the_process() -> No
     bus, tasks = _bus()
     got: list[bytes] = []
 
-    def bad(_t: bytes, p: bytes, _m: object) -> None:
+    def bad(p: bytes, _m: object) -> None:
         if p == b"2":
             raise ValueError("boom")
         got.append(p)
@@ -67,7 +67,7 @@ def test_an_error_in_a_reader_stops_delivery_and_is_kept_for_the_process() -> No
     r = bus.reader("/rsw/a", bad)
     assert r is not None
     for p in (b"1", b"2", b"3"):
-        bus.post([r], b"", p, None)
+        bus.post([r], p, None)
     _run(tasks)  # the task itself never raises (a raising task crashes rclpy 7.1.6's EventsExecutor)
     assert got == [b"1"] and isinstance(bus.error, ValueError)
     assert bus.readers("/rsw/a") == []  # from now on senders go over DDS only
@@ -75,7 +75,7 @@ def test_an_error_in_a_reader_stops_delivery_and_is_kept_for_the_process() -> No
 
 def test_echoes_are_dropped_once_per_copy() -> None:
     bus, _ = _bus()
-    r = bus.reader("/rsw/a", lambda t, p, m: None)
+    r = bus.reader("/rsw/a", lambda p, m: None)
     assert r is not None
     r.expect_echo(b"x")
     r.expect_echo(b"x")
@@ -85,8 +85,8 @@ def test_echoes_are_dropped_once_per_copy() -> None:
 
 def test_without_an_executor_nothing_is_local() -> None:
     bus = local.Bus()
-    assert bus.reader("/rsw/a", lambda t, p, m: None) is None and bus.readers("/rsw/a") == []
+    assert bus.reader("/rsw/a", lambda p, m: None) is None and bus.readers("/rsw/a") == []
     b2, _tasks = _bus()
-    assert b2.reader("/rsw/a", lambda t, p, m: None) is not None
+    assert b2.reader("/rsw/a", lambda p, m: None) is not None
     b2.detach()
-    assert b2.readers("/rsw/a") == [] and b2.reader("/rsw/a", lambda t, p, m: None) is None
+    assert b2.readers("/rsw/a") == [] and b2.reader("/rsw/a", lambda p, m: None) is None

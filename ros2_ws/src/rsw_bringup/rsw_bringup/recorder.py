@@ -29,7 +29,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Literal
+from typing import IO, Any, Literal
 
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.writer import CompressionType, Writer
@@ -149,6 +149,16 @@ def run_metadata(node: LoopNode) -> dict[str, str]:
         scenario=sc.to_yaml(), name=sc.name, A=sc.A.tolist(), B=sc.B.tolist(), K=sc.K.tolist(), x0=sc.x0.tolist(),
         seed=sc.seed, steps=sc.steps, law=sc.switching.law, run_id=node.run_id, run_index=node.run_index,
         mode=node.mode, period_ms=node.period_ms, on_miss=node.on_miss, namespace=node.get_namespace()))
+
+
+def _local_fields(msg: Any) -> tuple[int, bool, int]:
+    """(stamp ns, frame_id is the loop's, k or -1) of a codec message, as the cdr_* helpers read its bytes."""
+    head = getattr(msg, "header", None)
+    if head is None:  # rosgraph_msgs/Clock: its Time leads the bytes
+        stamp = msg.clock
+        return stamp.sec * 1_000_000_000 + stamp.nanosec, False, -1
+    stamp = head.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec, head.frame_id == topics.FRAME_ID, getattr(msg, "k", -1)
 
 
 class _Topic:
@@ -347,13 +357,17 @@ class RecorderNode(LoopNode):
         plain = origin.verify(self._key, topics.relative(t.key), data)
         return (False, data) if plain is None else (True, plain)
 
-    def _log_time(self, t: _Topic, data: bytes, stamp_ns: int) -> int:
-        """Simulated time in lockstep (a loop message's own stamp, else the latest step's), else wall clock."""
+    def _log_time(self, t: _Topic, data: bytes, stamp_ns: int, frame_ok: bool | None = None) -> int:
+        """Simulated time in lockstep (a loop message's own stamp, else the latest step's), else wall clock.
+
+        frame_ok: whether the header's frame_id is the loop's, when known (else read from the bytes).
+        """
         if self.mode == "realtime":
             return time.time_ns()
         own = t.key not in topics.GLOBAL_RECORDED
         if 0 <= stamp_ns <= self._horizon_ns and (
-                t.key == topics.CLOCK or (own and cdr_frame_id(data) == topics.FRAME_ID.encode())):
+                t.key == topics.CLOCK or (own and (frame_ok if frame_ok is not None
+                                                   else cdr_frame_id(data) == topics.FRAME_ID.encode()))):
             self._sim_now = max(self._sim_now, stamp_ns)
             return stamp_ns
         return self._sim_now
@@ -385,26 +399,32 @@ class RecorderNode(LoopNode):
 
         return on_message
 
-    def _local_callback(self, t: _Topic) -> Callable[[bytes, bytes, object], None]:
+    def _local_callback(self, t: _Topic) -> Callable[[bytes, object], None]:
         """A message a node of this process sent: recorded as if the primary subscription had it."""
-        def on_local(_tagged: bytes, plain: bytes, _msg: object) -> None:
+        def on_local(plain: bytes, msg: object) -> None:
             if self.closed:
                 return
-            self._record(t, plain, True, own_plain=True)
+            self._record(t, plain, True, msg=msg)
             if self._done_pending:
                 self.close()
 
         return on_local
 
-    def _record(self, t: _Topic, data: bytes, primary: bool, own_plain: bool = False) -> None:
-        """One received message; `own_plain`: untagged bytes a node of this process sent (no tag to check)."""
-        own, data = (True, data) if own_plain else self._origin(t, data)
-        try:
-            stamp_ns = cdr_stamp_ns(data)
-        except (IndexError, ValueError):
-            stamp_ns = 0
+    def _record(self, t: _Topic, data: bytes, primary: bool, msg: Any = None) -> None:
+        """One received message; with `msg`, the untagged bytes a node of this process sent and the message
+        object they encode (rsw_graph.local): no tag to check, and its stamp, frame and step are read
+        from the object instead of parsed out of the bytes (the same values: the bytes encode it)."""
+        if msg is not None:
+            own, stamp_ns, frame_ok, k = True, *_local_fields(msg)
+        else:
+            own, data = self._origin(t, data)
+            frame_ok, k = None, None
+            try:
+                stamp_ns = cdr_stamp_ns(data)
+            except (IndexError, ValueError):
+                stamp_ns = 0
         # A foreign message's stamp says nothing about the run's time.
-        log_time = self._log_time(t, data, stamp_ns) if own else (
+        log_time = self._log_time(t, data, stamp_ns, frame_ok) if own else (
             time.time_ns() if self.mode == "realtime" else self._sim_now)
         if not primary:  # decided once any copy from a matched publisher had time to arrive
             t.pending.append((time.monotonic(), log_time, data, own))
@@ -412,19 +432,19 @@ class RecorderNode(LoopNode):
         if t.catch_all is not None:
             t.primary_seen.append((time.monotonic(), data))
             t.primary_bag[data] += 1
-        self._accept(t, data, log_time, stamp_ns, own)
+        self._accept(t, data, log_time, stamp_ns, own, k)
 
-    def _accept(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int, own: bool) -> None:
+    def _accept(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int, own: bool, k: int | None = None) -> None:
         """Write one message and count its step: the one place both happen, so they always agree."""
         seen = self._seen_k.get(t.key)
-        k = -1
-        if seen is not None:
+        if seen is not None and k is None:
             try:
                 k = cdr_step_index(data)
             except (IndexError, ValueError):
                 k = -1
-            if own and self._key is not None and k in seen:  # a replay of a tagged message already recorded
-                own = False
+        k = -1 if k is None else k
+        if seen is not None and own and self._key is not None and k in seen:  # a replay of a tagged message
+            own = False  # already recorded
         if not own:
             self._write_foreign(t, data, log_time, stamp_ns)
             return

@@ -175,17 +175,18 @@ class LoopNode(Node):
                 if route is None:
                     route = self._routes[pub] = _Route(pub.topic_name, self._relative(pub.topic_name))
                 plain = codec.encode(msg)
+                readers = route.readers
+                local_ok = bool(readers) and local.BUS.ok
+                if local_ok:
+                    local.BUS.post(readers, plain, msg)
+                if local_ok and not route.elsewhere(pub):
+                    return  # nobody outside this process: no tag to compute, nothing for DDS
                 data = (plain if self._key is None or not codec.has_header(msg)
                         else origin.sign(self._key, route.relative, plain))
-                readers = route.readers
-                if not readers or not local.BUS.ok:
-                    pub.publish(data)
-                    return
-                local.BUS.post(readers, data, plain, msg)
-                if route.elsewhere(pub):
+                if local_ok:
                     for r in readers:
                         r.expect_echo(data)
-                    pub.publish(data)
+                pub.publish(data)
             else:
                 pub.publish(msg)
         except (RuntimeError, InvalidHandle) as exc:  # rclpy's RCLError is a RuntimeError
@@ -235,7 +236,7 @@ class LoopNode(Node):
                 return
             callback(msg)
 
-        def on_local(_tagged: bytes, _plain: bytes, msg: Any) -> None:
+        def on_local(_plain: bytes, msg: Any) -> None:
             callback(msg)  # sent by a node of this process: its origin is known, and what it decodes to
 
         sub = self.create_subscription(cls, name, on_raw, qos, raw=True)

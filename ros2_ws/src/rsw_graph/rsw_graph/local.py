@@ -23,13 +23,13 @@ MAX_ECHOES = 4096  # echoes a reader waits for at most (reliable QoS delivers th
 
 
 class Reader:
-    """One subscription's local end: `handle(tagged, plain, msg)` runs on the executor for each local message.
+    """One subscription's local end: `handle(plain, msg)` runs on the executor for each local message.
 
     `msg` is the sender's own message object (rsw_graph.codec; its arrays are read-only copies), so a
-    local reader need not decode what it could only decode to the same values.
+    local reader need not decode what it could only decode to the same values; `plain` is its untagged CDR.
     """
 
-    def __init__(self, handle: Callable[[bytes, bytes, Any], None]) -> None:
+    def __init__(self, handle: Callable[[bytes, Any], None]) -> None:
         self.handle = handle
         self._echoes: Counter[bytes] = Counter()
 
@@ -53,7 +53,7 @@ class Bus:
 
     def __init__(self) -> None:
         self._readers: dict[str, list[Reader]] = {}
-        self._queue: deque[tuple[Reader, bytes, bytes, Any]] = deque()
+        self._queue: deque[tuple[Reader, bytes, Any]] = deque()
         self._schedule: Callable[[Callable[[], None]], Any] | None = None
         self._scheduled = False
         self.error: BaseException | None = None
@@ -71,7 +71,7 @@ class Bus:
         self._readers.clear()
         self._queue.clear()
 
-    def reader(self, topic: str, handle: Callable[[bytes, bytes, Any], None]) -> Reader | None:
+    def reader(self, topic: str, handle: Callable[[bytes, Any], None]) -> Reader | None:
         """Register a local reader of `topic` (its full name); None when this process has no executor attached."""
         if self._schedule is None:
             return None
@@ -87,9 +87,9 @@ class Bus:
     def ok(self) -> bool:
         return self._schedule is not None and self.error is None
 
-    def post(self, readers: list[Reader], tagged: bytes, plain: bytes, msg: Any) -> None:
+    def post(self, readers: list[Reader], plain: bytes, msg: Any) -> None:
         for r in readers:
-            self._queue.append((r, tagged, plain, msg))
+            self._queue.append((r, plain, msg))
         if not self._scheduled and self._schedule is not None:
             self._scheduled = True
             self._schedule(self._drain)
@@ -106,9 +106,9 @@ class Bus:
         for _ in range(BATCH):
             if not queue:
                 break
-            r, tagged, plain, msg = queue.popleft()
+            r, plain, msg = queue.popleft()
             try:
-                r.handle(tagged, plain, msg)
+                r.handle(plain, msg)
             except BaseException as exc:  # handed to spin.run, which fails the process
                 self.error = exc
                 queue.clear()
