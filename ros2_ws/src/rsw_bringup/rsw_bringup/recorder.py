@@ -262,11 +262,17 @@ class RecorderNode(LoopNode):
                 name=type_name, encoding="ros2msg", data=schema_text(type_name).encode())
         return self._schemas[type_name]
 
-    def _offers(self, t: _Topic) -> tuple[list[Qos], str]:
-        """QoS of every publisher now offering the topic, and the type hash they report."""
+    def _graph_publishers(self, t: _Topic) -> list[TopicEndpointInfo] | None:
+        """The graph's publishers of t; None once a signal shut the context down (finalizing)."""
         try:
-            infos = self.get_publishers_info_by_topic(t.full)
-        except Exception:  # finalizing after a signal shut the context down: what the last tick saw
+            return self.get_publishers_info_by_topic(t.full)
+        except Exception:
+            return None
+
+    def _offers(self, t: _Topic, infos: list[TopicEndpointInfo] | None = None) -> tuple[list[Qos], str]:
+        """QoS of every publisher now offering the topic, and the type hash they report."""
+        infos = self._graph_publishers(t) if infos is None else infos
+        if infos is None:  # what the last tick saw
             return t.profiles, t.type_hash
         self._note_publishers(t, infos)
         profiles = [bagmeta.qos(i.qos_profile) for i in infos if i.topic_type == t.type_name]
@@ -502,12 +508,12 @@ class RecorderNode(LoopNode):
                 if not t.primary_bag[data]:
                     del t.primary_bag[data]
 
-    def _adapt(self, t: _Topic) -> None:
+    def _adapt(self, t: _Topic, infos: list[TopicEndpointInfo]) -> None:
         """Add a best-effort volatile subscription when a publisher offers what ours cannot match."""
         if t.catch_all is not None:
             return
         strong = ROSOUT_QOS if t.key == topics.ROSOUT else topics.DATA_QOS
-        for info in self.get_publishers_info_by_topic(t.full):
+        for info in infos:
             q = info.qos_profile
             if ((q.reliability == ReliabilityPolicy.BEST_EFFORT and strong.reliability == ReliabilityPolicy.RELIABLE)
                     or (q.durability == DurabilityPolicy.VOLATILE
@@ -525,11 +531,18 @@ class RecorderNode(LoopNode):
         now = time.monotonic()
         self._ticks += 1
         for t in self._topics.values():
-            if t.channel is None:  # remembered for close(), which may run after the context is gone
-                t.profiles, t.type_hash = self._offers(t)
-            elif self._ticks % PUBLISHER_POLL_TICKS == 0:
-                self._offers(t)  # notes foreign publishers
-            self._adapt(t)
+            poll = self._ticks % PUBLISHER_POLL_TICKS == 0
+            # One look at the graph per topic serves all three (each look costs about 1 ms of Python in
+            # rclpy, 8 % of an in-process step when made twice, issue 15); none is needed once a topic
+            # has its channel and its catch-all, between polls.
+            settled = t.channel is not None and t.catch_all is not None and not poll
+            infos = None if settled else self._graph_publishers(t)
+            if infos is not None:
+                if t.channel is None:  # remembered for close(), which may run after the context is gone
+                    t.profiles, t.type_hash = self._offers(t, infos)
+                elif poll:
+                    self._note_publishers(t, infos)  # foreign publishers
+                self._adapt(t, infos)
             if t.catch_all is not None:
                 self._settle(t, now - DEDUP_S)
         self._file.flush()

@@ -8,7 +8,9 @@ process, and a resilient controller could read them in place.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import operator
 from typing import cast
 
 import numpy as np
@@ -47,6 +49,11 @@ def lost_slots(next_k: int, msg_k: int, steps: int) -> range:
 
 
 MONITOR_FIELDS = [f for f in MonitorStatus.get_fields_and_field_types() if f not in ("header", "k")]
+# The status message's fields after header and k, read off the monitor's status in one C call.
+_status_values = operator.attrgetter(*MONITOR_FIELDS)
+if [f.name for f in dataclasses.fields(codec.MonitorStatus)][:2 + len(MONITOR_FIELDS)] != ["header", "k",
+                                                                                        *MONITOR_FIELDS]:
+    raise ImportError("rsw_msgs/MonitorStatus: the codec's field order differs from rclpy's")
 
 
 class ControllerNode(LoopNode):
@@ -107,8 +114,7 @@ class ControllerNode(LoopNode):
         before = int(self.mon.alarm)
         self.mon, st = monitor.step(self.mon_spec, self.mon, self._A, self._B, delivered, y, mode, u)
         # One run's status is Python floats and ints already, of the message fields' types.
-        out = codec.MonitorStatus(header=codec.header(k, self.dt_ns), k=k,
-                                  **{name: getattr(st, name) for name in MONITOR_FIELDS})
+        out = codec.MonitorStatus(codec.header(k, self.dt_ns), k, *_status_values(st))
         self.send(self._mon_pub, out)
         for kind, raised in monitor.alarm_edges(before, int(st.alarm)):
             est, low, high, design = monitor.alarm_details(self.mon_spec, st, kind)

@@ -67,10 +67,22 @@ MonitorStatus: Any = STORE.types["rsw_msgs/msg/MonitorStatus"]
 MonitorAlarm: Any = STORE.types["rsw_msgs/msg/MonitorAlarm"]
 DetectorStatus: Any = STORE.types["rsw_msgs/msg/DetectorStatus"]
 
+_last_header: list[Any] = [None, None, None]  # (k, dt_ns, Header) of the latest call
+
+
 def header(k: int, dt_ns: int) -> Any:
-    """Header with stamp = simulated time k * sample_time and frame_id "rsw" (as rsw_graph.base.stamp)."""
+    """Header with stamp = simulated time k * sample_time and frame_id "rsw" (as rsw_graph.base.stamp).
+
+    A step's messages share one Header object (messages are never changed once built: readers in the
+    process get them as sent, rsw_graph.local): the latest one is handed out again for the same k.
+    """
+    last = _last_header
+    if last[0] == k and last[1] == dt_ns:
+        return last[2]
     t = k * dt_ns
-    return Header(stamp=Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000), frame_id=topics.FRAME_ID)
+    head = Header(stamp=Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000), frame_id=topics.FRAME_ID)
+    last[0], last[1], last[2] = k, dt_ns, head
+    return head
 
 
 def f64(values: Any) -> np.ndarray:
@@ -81,7 +93,7 @@ def f64(values: Any) -> np.ndarray:
     and the reader cannot change it at all, as with bytes received over DDS.
     """
     out = np.array(values, dtype=np.float64)
-    out.flags.writeable = False
+    out.setflags(write=False)
     return out
 
 
@@ -95,10 +107,26 @@ def has_header(msg: object) -> bool:
     return hasattr(msg, "header")
 
 
+_WRITERS: dict[str, tuple[Callable[..., int], Callable[..., int]]] = {}
+
+
 def encode(msg: Any) -> bytes:
-    """The message's CDR (little endian), padding zeroed, padded to 4 bytes as DDS sends it."""
-    data = STORE.serialize_cdr(msg, msg.__msgtype__)
-    return bytes(data) + bytes(-len(data) % 4)
+    """The message's CDR (little endian), padding zeroed, padded to 4 bytes as DDS sends it.
+
+    What STORE.serialize_cdr does, with its per-call type lookup and two copies left out (a fifth
+    of an in-process step was encoding, issue 15): the type's generated size and write functions,
+    into one zeroed buffer that already has the trailing padding.
+    """
+    name = msg.__msgtype__
+    fns = _WRITERS.get(name)
+    if fns is None:
+        msgdef = STORE.get_msgdef(name)
+        fns = _WRITERS[name] = (msgdef.getsize_cdr, msgdef.serialize_cdr_le)
+    size = 4 + fns[0](0, msg, STORE)
+    raw = bytearray(size + (-size % 4))
+    raw[1] = 1  # the encapsulation header: CDR, little endian
+    fns[1](memoryview(raw)[4:], 0, msg, STORE)
+    return bytes(raw)
 
 
 def type_name(cls: type) -> str:
