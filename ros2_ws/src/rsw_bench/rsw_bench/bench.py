@@ -4,18 +4,20 @@ What is measured (N = --steps):
 
 Loop (scenario example1 with steps overridden), three configurations: the default process
 layout recorded, the process layout unrecorded, and the in-process layout recorded. Each is
-run twice through `launcher.run`, once with N steps and once with N/5 steps, and
+run through `launcher.run` once with N steps and once with N/5 steps. The headline figure is the
+N-step run's loop timed by the plant itself:
 
-    steps/s = (N - N/5) / (seconds(N) - seconds(N/5))
+    steps/s = N / (stamp of "ran N steps" - stamp of "all endpoints matched; starting")
 
-where seconds is the launcher's wall time (RunResult.seconds). Process start-up, discovery,
-the start gate and the recorder's finalization cost the same in both runs and cancel, so the
-figure is the loop itself. This difference method is the headline figure for all three
-configurations, so recorded and unrecorded numbers are comparable; its noise is the start-up
-jitter between the two runs (tens of ms) over the loop time of N - N/5 steps. For the
-recorded runs a second, direct figure is reported too: the recorder's log times of the
-first and last /rsw/plant/state messages of the N-step file, (count - 1) / (last - first).
-An unrecorded run leaves no file, so it only has the difference figure.
+the plant's two log lines around its loop (rclpy stamps them with the wall clock; they are in the
+run's node logs), so process start-up, discovery, the start gate and the recorder's finalization
+lie outside. A ring cycle is timed the same way, inside its run. The difference of the two runs'
+wall times (launcher.run's RunResult.seconds) is reported beside it as a cross-check,
+
+    steps/s by difference = (N - N/5) / (seconds(N) - seconds(N/5)),
+
+which cancels start-up too but carries both runs' start-up jitter: one bench run's two in-process
+repeats gave 9,269 and 3,812 steps/s by difference (issue 15).
 
 Floors: three processes in a ring A -> B -> C -> A handing one token round
 (rsw_bench.ring), not pinned to cores, on a free ROS domain with the launcher's
@@ -30,10 +32,9 @@ With the loop or the sim suite, the monitor step (rsw_bench.bench_sim.monitor_st
 reported as top-level `monitor_step_us`; with the sim suite, the simulator's run-steps/s at
 10,000 x 1,000 as `sim_run_steps_per_s` (and per CPU second, `sim_run_steps_per_cpu_s`).
 
-The in-process loop runs IN_PROCESS_STEPS (4) times as many steps as the others: it does 4,000-5,500
-steps/s here since its nodes hand each other messages directly (rsw_graph.local), so at the
-default 3,000 its timed span (a long run's time less a fifth-length run's) was about 0.5 s, within
-the spread of start-up itself; three runs at 6,000 steps gave 2.35, 3.0 and 2.38 times the ring.
+The in-process loop runs IN_PROCESS_STEPS (4) times as many steps as the others: its nodes hand
+each other messages directly (rsw_graph.local), so at the default 3,000 steps its loop lasted well
+under a second, where the machine's own jitter is a large share.
 
 Every measurement is taken REPEATS (2) times, loop runs and rings interleaved so that load
 from elsewhere on the machine hits both; each reported figure is the best of its repeats
@@ -48,6 +49,7 @@ import contextlib
 import json
 import os
 import platform
+import re
 import select
 import signal
 import socket
@@ -76,20 +78,25 @@ class BenchError(RuntimeError):
 # ---------------------------------------------------------------- loop
 
 
-def _state_log_rate(path: Path) -> dict[str, float | int] | None:
-    """Steps/s from the recorder's log times of the first and last /rsw/plant/state message."""
-    from mcap.reader import make_reader
+# The plant's own log lines around its loop (rsw_plant.plant_node): rclpy stamps them with the wall clock.
+_PLANT_LINE = re.compile(rb"\[(\d+)\.(\d{9})\] \[[^\]]*rsw_plant\]: (all endpoints matched; starting|ran \d+ steps)")
 
-    times: list[int] = []
-    with open(path, "rb") as f:
-        for _schema, _channel, message in make_reader(f).iter_messages(topics=[topics.STATE],
-                                                                      log_time_order=False):
-            times.append(message.log_time)
-    if len(times) < 2:
+
+def _plant_loop_seconds(logs: Path) -> float | None:
+    """Wall seconds between the plant's "starting" and "ran N steps" log lines (its first x(0) to x(N)).
+
+    Start-up, discovery, the start gate and the recorder's finalization lie outside, so this is the
+    loop alone in one run. The difference of two runs' wall times (the figure before) also cancels
+    them, but carries both runs' start-up jitter: in one bench run its two in-process repeats gave
+    9,269 and 3,812 steps/s, while the plant's own span of a 40,000-step run gave 3,787 (issue 15).
+    """
+    stamps: dict[bytes, float] = {}
+    for f in sorted(logs.glob("*.log")):
+        for m in _PLANT_LINE.finditer(f.read_bytes()):
+            stamps[m.group(3)[:3]] = int(m.group(1)) + int(m.group(2)) / 1e9
+    if b"all" not in stamps or b"ran" not in stamps:
         return None
-    times.sort()
-    span = (times[-1] - times[0]) / 1e9
-    return {"messages": len(times), "seconds": span, "steps_per_s": (len(times) - 1) / span if span > 0 else 0.0}
+    return stamps[b"ran"] - stamps[b"all"]
 
 
 def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> dict[str, Any]:
@@ -104,13 +111,14 @@ def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> d
         raise
     except launcher.RunError as exc:
         raise BenchError(f"loop {tag} ({steps} steps): {exc}") from exc
-    row: dict[str, Any] = {"steps": steps, "seconds": res.seconds}
+    loop_s = _plant_loop_seconds(res.logs)
+    row: dict[str, Any] = {"steps": steps, "seconds": res.seconds, "loop_seconds": loop_s,
+                           "in_run_steps_per_s": steps / loop_s if loop_s else None}
     if record:
         summary = inspect_run.inspect(out)
         if not summary["complete"]:
             raise BenchError(f"loop {tag} ({steps} steps): recorded run incomplete "
                              f"({summary['steps']} of {steps} steps)")
-        row["log_time"] = _state_log_rate(out)
         out.unlink(missing_ok=True)
     return row
 
@@ -123,14 +131,12 @@ def measure_loop(steps: int, layout: str, record: bool, work: Path, tag: str) ->
     big_run = _loop_once(steps, layout, record, work, tag)
     small_run = _loop_once(small, layout, record, work, tag)
     dt = big_run["seconds"] - small_run["seconds"]
-    result: dict[str, Any] = {
+    return {
         "layout": layout, "record": record,
-        "steps_per_s": (steps - small) / dt if dt > 0 else None,
+        "steps_per_s": big_run["in_run_steps_per_s"],  # the N-step run's loop, timed by the plant
+        "steps_per_s_difference": (steps - small) / dt if dt > 0 else None,
         "runs": [big_run, small_run],
     }
-    if record and big_run.get("log_time"):
-        result["log_time_steps_per_s"] = big_run["log_time"]["steps_per_s"]
-    return result
 
 
 # ---------------------------------------------------------------- rings
@@ -309,9 +315,10 @@ def _fmt(v: float | None) -> str:
 
 def _table(out: dict[str, Any]) -> str:
     rows = [] if "loop" not in out["suites"] else [
-        ("loop, processes, recorded", out["loop_steps_per_s"], out["loop_log_time_steps_per_s"]),
-        ("loop, processes, unrecorded", out["loop_steps_per_s_unrecorded"], None),
-        ("loop, in-process, recorded", out["in_process_steps_per_s"], out["in_process_log_time_steps_per_s"]),
+        ("loop, processes, recorded", out["loop_steps_per_s"], out["loop_steps_per_s_difference"]),
+        ("loop, processes, unrecorded", out["loop_steps_per_s_unrecorded"],
+         out["loop_steps_per_s_unrecorded_difference"]),
+        ("loop, in-process, recorded", out["in_process_steps_per_s"], out["in_process_steps_per_s_difference"]),
         ("ring rclpy SingleThreadedExecutor", out["rclpy_ring_single_threaded_steps_per_s"], None),
         ("ring rclpy EventsExecutor", out["rclpy_ring_events_steps_per_s"], None),
         ("ring plain UDP", out["udp_ring_steps_per_s"], None),
@@ -320,7 +327,7 @@ def _table(out: dict[str, Any]) -> str:
     machine = f"{m['nproc']} cpus, Python {m['python']}, {m['platform']}"
     if "loop" in out["suites"]:
         lines = [f"rsw bench: {out['steps']} steps / ring cycles per measurement, best of {out['repeats']}; {machine}",
-                 f"{'measurement':<36}{'steps/s':>10}{'log-time':>10}"]
+                 f"{'measurement':<36}{'steps/s':>10}{'by diff.':>10}"]
     else:
         lines = [f"rsw bench ({', '.join(out['suites'])}): {machine}"]
     for label, v, log_v in rows:
@@ -332,8 +339,8 @@ def _table(out: dict[str, Any]) -> str:
     if "loop" in out["suites"]:
         lines.append(f"loop / fastest rclpy ring: recorded {r(out['ratio_loop_to_ring'])}, unrecorded "
                  f"{r(out['ratio_loop_unrecorded_to_ring'])}, in-process {r(out['ratio_in_process_to_ring'])}")
-        lines.append("steps/s: (N - N/5) / (wall(N) - wall(N/5)); log-time: recorder's first..last plant/state "
-                     "of the N-step run; rings: cycles/s after warm-up")
+        lines.append("steps/s: N / the plant's own loop time in the N-step run; by diff.: (N - N/5) / "
+                     "(wall(N) - wall(N/5)); rings: cycles/s after warm-up")
     rt = out.get("realtime")
     if rt:
         lines.append(f"real time {1000 / rt['period_ms']:.0f} Hz x {rt['steps']} steps: "
@@ -605,8 +612,10 @@ def main(args: argparse.Namespace) -> int:
         "loop_steps_per_s": loop,
         "loop_steps_per_s_unrecorded": loop_unrec,
         "in_process_steps_per_s": in_proc,
-        "loop_log_time_steps_per_s": rate("loop", "log_time_steps_per_s"),
-        "in_process_log_time_steps_per_s": rate("in_process", "log_time_steps_per_s"),
+        # The same runs by the difference method (two runs' wall times), a cross-check with start-up jitter.
+        "loop_steps_per_s_difference": rate("loop", "steps_per_s_difference"),
+        "loop_steps_per_s_unrecorded_difference": rate("loop_unrecorded", "steps_per_s_difference"),
+        "in_process_steps_per_s_difference": rate("in_process", "steps_per_s_difference"),
         "rclpy_ring_steps_per_s": ring,
         "rclpy_ring_executor": None if ring is None else ("events" if ring == events else "single"),
         "rclpy_ring_single_threaded_steps_per_s": single,
@@ -622,10 +631,10 @@ def main(args: argparse.Namespace) -> int:
         "monitor_step_us": mon["us_per_slot"] if mon else None,
         "monitor_step_cpu_us": mon["cpu_us_per_slot"] if mon else None,
         "method": {
-            "loop": "difference: (N - N/5) / (wall seconds of N-step run - wall seconds of N/5-step run), "
-                    "launcher.run wall time, start-up and discovery cancel",
-            "loop_log_time": "recorded runs only: (count - 1) / (last - first) recorder log_time of "
-                             "/rsw/plant/state in the N-step file",
+            "loop": "N / wall seconds between the plant's 'starting' and 'ran N steps' log lines of the N-step "
+                    "run (its x(0) to x(N); start-up, discovery and finalization outside)",
+            "loop_difference": "(N - N/5) / (wall seconds of N-step run - wall seconds of N/5-step run), "
+                               "launcher.run wall time, start-up and discovery cancel (with both runs' jitter)",
             "best_of": f"each figure is the best of {repeats} interleaved repeats (all in details)",
             "ring": f"three unpinned processes A->B->C->A, one token, {warmup} warm-up cycles, then "
                     f"{steps} timed cycles at A",
