@@ -182,6 +182,7 @@ class _Topic:
         self.foreign = 0  # messages not from the run's own nodes (all of them, written or not)
         self.foreign_bytes = 0  # of those, written
         self.local: local.Reader | None = None  # own messages from nodes of this process (rsw_graph.local)
+        self.looked_count = -2  # the publisher count at the last tick (RecorderNode._tick)
 
 
 class RecorderNode(LoopNode):
@@ -268,6 +269,13 @@ class RecorderNode(LoopNode):
             return self.get_publishers_info_by_topic(t.full)
         except Exception:
             return None
+
+    def _publisher_count(self, t: _Topic) -> int:
+        """The graph's publisher count of t (one C call), -1 once the context is gone."""
+        try:
+            return self.count_publishers(t.full)
+        except Exception:
+            return -1
 
     def _offers(self, t: _Topic, infos: list[TopicEndpointInfo] | None = None) -> tuple[list[Qos], str]:
         """QoS of every publisher now offering the topic, and the type hash they report."""
@@ -532,11 +540,14 @@ class RecorderNode(LoopNode):
         self._ticks += 1
         for t in self._topics.values():
             poll = self._ticks % PUBLISHER_POLL_TICKS == 0
-            # One look at the graph per topic serves all three (each look costs about 1 ms of Python in
-            # rclpy, 8 % of an in-process step when made twice, issue 15); none is needed once a topic
-            # has its channel and its catch-all, between polls.
-            settled = t.channel is not None and t.catch_all is not None and not poll
+            # One look at the graph per topic serves all three: each look costs about 1 ms of Python in
+            # rclpy (its endpoint and QoS objects), 8 % of an in-process step when made twice (issue 15).
+            # Between polls a topic whose publisher count is unchanged needs none: a new publisher (one
+            # _adapt must see) changes the count, a swap of one for another is caught by the next poll.
+            count = self._publisher_count(t)
+            settled = t.channel is not None and not poll and (t.catch_all is not None or count == t.looked_count)
             infos = None if settled else self._graph_publishers(t)
+            t.looked_count = count
             if infos is not None:
                 if t.channel is None:  # remembered for close(), which may run after the context is gone
                     t.profiles, t.type_hash = self._offers(t, infos)
