@@ -110,3 +110,17 @@ def test_component_sums_equal_matvec_in_every_batch_shape() -> None:
     assert linalg.csqnorm(v[2].tolist()) == float(linalg.sqnorm(v)[2])
     assert np.array_equal(linalg.modal(m, np.array([2, 1, 3])), m[[1, 0, 2]])
     assert np.array_equal(linalg.modal(m, np.int64(3)), m[2])
+
+
+@pytest.mark.parametrize("name", ["example1", "example3-mixed", "example3-noisy"])
+def test_blocks_of_runs_equal_one_batch(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """simulate steps a large batch block by block (simulate.BLOCK_RUNS): the same numbers as one block."""
+    from rsw_core import simulate as sim
+
+    sc = scn.load(name)
+    whole = simulate(sc, runs=23, steps=120, first_run=4)
+    monkeypatch.setattr(sim, "BLOCK_RUNS", 5)
+    blocks = simulate(sc, runs=23, steps=120, first_run=4)
+    for f in ("x", "u", "x_a", "alpha", "beta", "held", "sigma", "sigma_bar", "strategy", "y"):
+        a, b = getattr(whole, f), getattr(blocks, f)
+        assert (a is None and b is None) or (a.dtype == b.dtype and np.array_equal(a, b)), f

@@ -92,6 +92,9 @@ def _best(fn: Any, repeats: int = REPEATS, cpu: list[float] | None = None) -> tu
     """Best wall seconds of `repeats` calls; with `cpu`, the process CPU seconds of each call go there."""
     secs, last = [], None
     for _ in range(repeats):
+        # The previous result is let go first: kept alive, a 10,000 x 1,000 simulation's 0.7 GB made the
+        # next call fault in fresh pages, 5.3 s instead of 3.2-3.7 s here (issue 15).
+        last = None
         t0, c0 = time.perf_counter(), time.process_time()
         last = fn()
         secs.append(time.perf_counter() - t0)

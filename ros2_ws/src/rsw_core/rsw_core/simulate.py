@@ -67,38 +67,57 @@ class Trajectories:
         return np.asarray(np.sqrt(sqnorm(self.x.sum(axis=0))) / self.x.shape[0], dtype=np.float64)
 
 
+BLOCK_RUNS = 4096  # runs stepped together; a larger batch is stepped block by block (see simulate)
+
+
 def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | None = None,
              first_run: int = 0) -> Trajectories:
-    """R = ``runs`` runs (first_run, first_run + 1, ...) of ``steps`` steps: run r equals the graph's run r."""
+    """R = ``runs`` runs (first_run, first_run + 1, ...) of ``steps`` steps: run r equals the graph's run r.
+
+    Runs are independent (each has its own streams and every operation is elementwise over runs), so
+    they are stepped BLOCK_RUNS at a time into one set of run-major outputs: the same numbers as one
+    batch, with a block's draws and per-step arrays small enough to stay in cache, and a block's
+    draws (40 % of one 10,000-run batch's memory) allocated once per block, not for all runs at once
+    (first-touch page faults cost this VM 2 s of a 10,000 x 1,000 call, issue 15).
+    """
     n_steps = sc.steps if steps is None else steps
     s = sc.seed if seed is None else seed
     R, n, m = runs, sc.n_x, sc.n_u
+    out: dict[str, Any] = {
+        "x": np.empty((R, n_steps + 1, n)), "u": np.empty((R, n_steps, m)), "x_a": np.empty((R, n_steps, n)),
+        "y": np.empty((R, n_steps, n)) if sc.noise.measurement is not None else None,
+        "sigma": np.empty((R, n_steps + 1), dtype=np.int64), "sigma_bar": np.empty((R, n_steps), dtype=np.int64),
+        "alpha": np.empty((R, n_steps), dtype=bool), "beta": np.empty((R, n_steps), dtype=bool),
+        "strategy": np.ones((R, n_steps + 1), dtype=np.int64),
+    }
+    for r0 in range(0, R, BLOCK_RUNS):
+        r1 = min(R, r0 + BLOCK_RUNS)
+        _block(sc, n_steps, s, first_run + r0, {k: None if v is None else v[r0:r1] for k, v in out.items()})
+    return Trajectories(**out, held=out["beta"].copy())
+
+
+def _block(sc: Scenario, n_steps: int, s: int, first_run: int, out: dict[str, Any]) -> None:
+    """Runs first_run .. first_run + len(out["x"]) - 1, written into `out`'s run-major views."""
+    R, n = out["x"].shape[0], sc.n_x
+    x, u, x_a, y = out["x"], out["u"], out["x_a"], out["y"]
+    sigma, sbar_all, alpha, beta, strategy = out["sigma"], out["sigma_bar"], out["alpha"], out["beta"], out["strategy"]
     draws = attacks.draw_batch(s, R, n_steps, n, first_run)
     attacker = attacks.Attacker(sc, draws)
     nz = noise.Noise(sc.noise, s, first_run, R, n_steps, n)
-    sigma = switching.time_schedule_batch(sc.switching, sc.n_modes, n_steps, s, R, first_run)
+    sigma[...] = switching.time_schedule_batch(sc.switching, sc.n_modes, n_steps, s, R, first_run)
+
+    sup = sc.supervisor_spec()
+    strategy_law = sup is not None  # == sc.strategy_law, the decision control.step acts on
+    st = supervisor.initial(sup, sc.switching.initial_mode, (R,)) if sup is not None else None
 
     # Run-major outputs, written a step at a time (strided); the loop itself works on contiguous per-step
     # arrays. One buffer per field: step-major buffers transposed at the end took twice the memory and a
     # quarter of the time at 10,000 x 1,000, in page faults and the transposing copy (issue 15).
-    x = np.empty((R, n_steps + 1, n))
-    u = np.empty((R, n_steps, m))
-    x_a = np.empty((R, n_steps, n))
-    y = np.empty((R, n_steps, n)) if sc.noise.measurement is not None else None
-    sbar_all = np.empty((R, n_steps), dtype=np.int64)
-    alpha = np.empty((R, n_steps), dtype=bool)
-    beta = np.empty((R, n_steps), dtype=bool)
-
-    sup = sc.supervisor_spec()
-    strategy_law = sup is not None  # == sc.strategy_law, the decision control.step acts on
-    strategy = np.ones((R, n_steps + 1), dtype=np.int64)
-    st = supervisor.initial(sup, sc.switching.initial_mode, (R,)) if sup is not None else None
-
     xk = np.broadcast_to(sc.x0, (R, n)).copy()
     x[:, 0] = xk
     xbar = np.broadcast_to(sc.xbar0, (R, n)).copy()
     sbar = sigma[:, 0].copy()
-    strat_k = strategy[:, 0]
+    strat_k = np.ascontiguousarray(strategy[:, 0])
     for k in range(n_steps + 1):
         if st is not None:
             st = supervisor.step(sup, st, xk, k)  # type: ignore[arg-type]
@@ -115,8 +134,6 @@ def simulate(sc: Scenario, runs: int = 1, steps: int | None = None, seed: int | 
         xk = plant.step(sc.A, sc.B, sk, xk, uk, nz.process(k, sk))
         x[:, k + 1], u[:, k], x_a[:, k], sbar_all[:, k] = xk, uk, ch.x_a, sbar
         alpha[:, k], beta[:, k] = ch.alpha, ch.beta
-    return Trajectories(x=x, sigma=sigma, sigma_bar=sbar_all, u=u, alpha=alpha, beta=beta, x_a=x_a,
-                        held=beta.copy(), strategy=strategy, y=y)
 
 
 def monitor_run(sc: Scenario, t: Trajectories) -> dict[str, np.ndarray]:
