@@ -29,7 +29,10 @@ from rsw_graph import local, spin
 from rsw_graph.exits import EXIT_ERROR
 
 WATCHER = Path(__file__).with_name("watcher.py")
-STEPS = 400
+# Long enough that the watcher's discovery (which the run does not wait for) is a small part of it: at
+# 400 steps a faster in-process loop once ended 65 steps after the watcher had matched (issue 15).
+STEPS = 3000
+MIN_SEEN = 500  # states the watcher must have had, so "every one from its first, in order" says something
 
 
 def test_a_reader_on_the_domain_sees_an_in_process_loop_that_still_equals_the_simulator(tmp_path: Path) -> None:
@@ -53,7 +56,7 @@ def test_a_reader_on_the_domain_sees_an_in_process_loop_that_still_equals_the_si
     # The watcher matches the run's writers during discovery (they do not wait for foreign readers), so it
     # may miss the first steps; from then on it gets every state once, in order, up to x(N).
     assert ks and ks == list(range(ks[0], STEPS + 1)), ks[:5]
-    assert len(ks) >= STEPS // 2 and clocks >= len(ks) - 1
+    assert len(ks) >= MIN_SEEN and clocks >= len(ks) - 1, (len(ks), clocks)
     msgs, meta, _ = read_mcap_ros2(out)
     assert json.loads(meta["rsw_result"]["complete"]) is True
     s = inspect_run.inspect(out)
