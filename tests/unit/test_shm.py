@@ -30,6 +30,7 @@ SEGMENT_FILES = [SEGMENT, f"{SEGMENT}_el", f"{SEGMENT}_sl"]
     ("fastrtps_14cf89d9560c6883", "fastrtps_14cf89d9560c6883"),
     ("fastrtps_14cf89d9560c6883_el", "fastrtps_14cf89d9560c6883"),
     ("sem.fastrtps_14cf89d9560c6883_mutex", "fastrtps_14cf89d9560c6883"),
+    ("sem.E2Dkda", "sem.E2Dkda"),  # glibc sem_open's temporary: a group of its own
 ])
 def test_each_file_belongs_to_its_segment_or_port(name: str, group: str) -> None:
     assert shm.group_of(name) == group
@@ -44,6 +45,9 @@ def test_each_file_belongs_to_its_segment_or_port(name: str, group: str) -> None
     "fastrtps_port7001_xl",  # not a lock file suffix
     "xfastrtps_port7001",
     "fastrtps_port7001_el.bak",
+    "sem.E2Dkd",  # 5 characters: no mktemp name
+    "sem.mp-ab12cd34",  # Python multiprocessing's, not ours
+    "sem.E2Dk_a",
 ])
 def test_names_fast_dds_does_not_make_belong_to_no_group(name: str) -> None:
     """An unknown name is never grouped, so never removed."""
@@ -100,3 +104,13 @@ def test_a_group_re_created_since_it_was_found_stale_is_left_alone(shm_dir: Path
     assert shm_dir == shm.SHM
     assert shm._remove({PORT: sorted(PORT_FILES)}, min_age_s=3600) == []
     assert all((shm_dir / n).exists() for n in PORT_FILES)
+
+
+def test_an_unused_sem_open_temporary_is_stale_once_old(shm_dir: Path) -> None:
+    """A participant killed inside sem_open leaves glibc's sem.XXXXXX behind: removed by the age rule."""
+    temp = shm_dir / "sem.E2Dkda"
+    temp.write_bytes(b"\0" * 32)
+    assert "sem.E2Dkda" in shm.files()
+    assert shm.stale_groups(["sem.E2Dkda"], min_age_s=3600) == {}  # young: maybe being created right now
+    assert shm.stale_groups(["sem.E2Dkda"], min_age_s=0) == {"sem.E2Dkda": ["sem.E2Dkda"]}
+    assert shm.remove_stale(min_age_s=0, names=["sem.E2Dkda"]) == ["sem.E2Dkda"] and not temp.exists()

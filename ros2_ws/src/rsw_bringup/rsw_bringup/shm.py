@@ -7,6 +7,11 @@ not per ROS domain (7000, 7001, ... are shared by every run on the machine), so 
 crashed run leaves behind can block the start of any later run. A participant killed with
 SIGKILL cannot remove its files; `fastdds shm clean` removes those whose lock files are free.
 
+The named mutexes are POSIX semaphores, and glibc's sem_open creates one as a temporary
+`sem.XXXXXX` (6 random letters and digits) that it then links to the real name: a participant
+killed inside sem_open leaves that temporary behind (one was found after the fault tests, which
+SIGKILL nodes). Such a file is a group of its own here, under the same rules.
+
 Here a group of files (a segment or a port, with its lock files and mutex) is stale only
 when all of these hold, so that no file of a live run is ever touched, whatever checkout or
 program started it:
@@ -31,18 +36,24 @@ SHM = Path("/dev/shm")
 PREFIXES = ("fastrtps_", "sem.fastrtps_")
 MIN_AGE_S = 5.0
 _GROUP = re.compile(r"^(?:sem\.)?(fastrtps_(?:port\d+|[0-9a-z]{16}))(?:_el|_sl|_mutex)?$")
+_SEM_TEMP = re.compile(r"^sem\.[A-Za-z0-9]{6}$")  # glibc sem_open's mktemp("sem.XXXXXX") before its link
 
 
 def files() -> set[str]:
-    """Names of the Fast DDS files in /dev/shm."""
+    """Names of the Fast DDS files (and sem_open temporaries) in /dev/shm."""
     try:
-        return {p.name for p in SHM.iterdir() if p.name.startswith(PREFIXES)}
+        return {p.name for p in SHM.iterdir() if p.name.startswith(PREFIXES) or _SEM_TEMP.match(p.name)}
     except OSError:
         return set()
 
 
 def group_of(name: str) -> str | None:
-    """The segment or port a file belongs to (`fastrtps_port7001`, `fastrtps_<id>`), None if unknown."""
+    """The segment or port a file belongs to (`fastrtps_port7001`, `fastrtps_<id>`), None if unknown.
+
+    A sem_open temporary (`sem.XXXXXX`) is its own group.
+    """
+    if _SEM_TEMP.match(name):
+        return name
     m = _GROUP.match(name)
     return m.group(1) if m else None
 
