@@ -219,6 +219,8 @@ class Attacker:
         self.dos: DosProcess = attack_models.DOS_MODELS[sc.attack.dos.model].process(sc, batch)
         self.deception: DeceptionProcess = attack_models.DECEPTION_MODELS[sc.attack.deception.model].process(sc, batch)
         self._one: tuple[list[Any], list[Any], list[Any]] | None = None  # the draws as lists, for step_one
+        self._dos_one = getattr(self.dos, "step_one", None)  # the models' optional float paths, looked up once
+        self._dec_one = getattr(self.deception, "step_one", None)
 
     def step(self, k: int, x: Array, sigma: np.ndarray) -> ChannelOutput:
         """Step k of the channel: beta from the DoS process, then alpha and x_a from the deception.
@@ -243,8 +245,7 @@ class Attacker:
             d = self.draws
             self._one = (d.uniform.tolist(), d.direction.tolist(), d.radius.tolist())
         uniform, direction, radius = self._one[0][k], self._one[1][k], self._one[2][k]
-        dos_one = getattr(self.dos, "step_one", None)
-        dec_one = getattr(self.deception, "step_one", None)
+        dos_one, dec_one = self._dos_one, self._dec_one
         if dos_one is not None:
             beta = bool(dos_one(k, sigma, uniform))
         else:
