@@ -115,6 +115,40 @@ def test_a_truncated_message_is_refused_not_read_as_zeros() -> None:
     assert recorder.cdr_step_index(data[:28]) == 41
 
 
+def _peeks_one_by_one(data: bytes) -> tuple[int, bool | None, int]:
+    """What the recorder read with the three helpers, each failure as its fallback (0, None, -1)."""
+    out: list[object] = []
+    for peek, fallback in ((recorder.cdr_stamp_ns, 0), (recorder.cdr_frame_id, None), (recorder.cdr_step_index, -1)):
+        try:
+            v = peek(data)
+            out.append(v == topics.FRAME_ID.encode() if peek is recorder.cdr_frame_id else v)
+        except (IndexError, ValueError):
+            out.append(fallback)
+    return out[0], out[1], out[2]  # type: ignore[return-value]
+
+
+def _samples() -> list[bytes]:
+    s = b"rswxy\0"
+    big = (b"\x00\x00\x00\x00" + (-3).to_bytes(4, "big", signed=True) + (17).to_bytes(4, "big")
+           + len(s).to_bytes(4, "big") + s + b"\0" * 6 + (2**33 + 5).to_bytes(8, "big"))
+    out = [big, *(_plant_state(f, k=2**40 + 3, sec=-5, nanosec=9) for f in ("", "r", "rsw", "abcdefgh", "x" * 37))]
+    for type_name in RSW_TYPES:
+        m = recorder.MSG_CLASSES[type_name]()
+        m.header.frame_id = topics.FRAME_ID
+        m.k = 77
+        out.append(bytes(serialize_message(m)))
+    return out
+
+
+def test_one_pass_peek_reads_what_the_three_helpers_read_at_every_cut() -> None:
+    """cdr_peek (one parse per received message, issue 15) against the helpers it replaced on the receive
+    path, on whole messages of every rsw type, little and big endian, and on every prefix of them."""
+    for data in _samples():
+        assert recorder.cdr_peek(data)[1] in (True, False)
+        for cut in range(len(data) + 1):
+            assert recorder.cdr_peek(data[:cut]) == _peeks_one_by_one(data[:cut]), (data, cut)
+
+
 def test_free_bytes_is_the_file_systems_free_space_without_a_size_limit(tmp_path: Path) -> None:
     if resource.getrlimit(resource.RLIMIT_FSIZE)[0] != resource.RLIM_INFINITY:
         pytest.skip("this process runs with a file size limit")

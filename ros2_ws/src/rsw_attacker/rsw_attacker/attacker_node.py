@@ -37,13 +37,13 @@ class AttackerNode(LoopNode):
         sc = self.scenario
         if k == sc.steps and self.next_k == sc.steps:  # the final state x(N) needs no packet
             return
-        if (k != self.next_k or len(msg.x) != sc.n_x or not all(map(math.isfinite, msg.x))
-                or not 1 <= msg.mode <= sc.n_modes):
+        x = msg.x.tolist()  # one run as Python floats
+        if k != self.next_k or len(x) != sc.n_x or not all(map(math.isfinite, x)) or not 1 <= msg.mode <= sc.n_modes:
             self.reject(self._in, int(k), f"state for k={k} with {len(msg.x)} entries and mode {msg.mode} is "
                         f"not step {self.next_k}'s finite n_x = {sc.n_x} state in a mode 1..{sc.n_modes}")
             return
         self.next_k += 1
-        ch = self.attacker.step_one(int(k), msg.x.tolist(), int(msg.mode))  # one run as Python floats
+        ch = self.attacker.step_one(int(k), x, int(msg.mode))
         # The measurement first: it is the loop's critical path; the event record can follow.
         if ch.delivered or self.mode != "realtime":  # real time: a DoS drop is a real drop
             if ch.delivered:

@@ -136,6 +136,29 @@ def cdr_frame_id(data: bytes) -> bytes:
     return data[16:16 + max(0, n - 1)]
 
 
+def cdr_peek(data: bytes) -> tuple[int, bool | None, int]:
+    """(stamp ns, frame_id is the loop's, k) in one pass: what cdr_stamp_ns, cdr_frame_id and
+    cdr_step_index read, each field as its helper gives it or, where the bytes are cut short
+    before it, 0, None and -1 (issue 15: the three parses were a tenth of a message's Python).
+    k is meaningful only for the rsw types (Header first, then uint64 k)."""
+    n = len(data)
+    if n < 12:
+        return 0, None, -1
+    order = _order(data)
+    stamp = (int.from_bytes(data[4:8], order, signed=True) * 1_000_000_000
+             + int.from_bytes(data[8:12], order))
+    if n < 16:
+        return stamp, None, -1
+    strlen = int.from_bytes(data[12:16], order)
+    frame_ok = data[16:16 + max(0, strlen - 1)] == _FRAME if n >= 16 + strlen else None
+    pos = 16 + strlen
+    pos += (-(pos - 4)) % 8
+    return stamp, frame_ok, int.from_bytes(data[pos:pos + 8], order) if n >= pos + 8 else -1
+
+
+_FRAME = topics.FRAME_ID.encode()
+
+
 def _need(data: bytes, n: int) -> None:
     """A truncated message is no message: its missing bytes would read as zeros (k = 0, stamp 0)."""
     if len(data) < n:
@@ -183,6 +206,14 @@ class _Topic:
         self.foreign_bytes = 0  # of those, written
         self.local: local.Reader | None = None  # own messages from nodes of this process (rsw_graph.local)
         self.looked_count = -2  # the publisher count at the last tick (RecorderNode._tick)
+        # Looked up once, not per message: what the origin tag binds (None: untagged topic), whether
+        # the topic's own stamps are the run's time (the loop's topics and /clock), its per-step set.
+        loop = key not in topics.GLOBAL_RECORDED
+        self.tag_topic = topics.relative(key) if loop and key != topics.DIAGNOSTICS else None
+        self.loop = loop
+        self.is_clock = key == topics.CLOCK
+        self.seen: set[int] | None = None  # the distinct steps recorded, for a per-step topic
+        self.expected = 0
 
 
 class RecorderNode(LoopNode):
@@ -226,12 +257,12 @@ class RecorderNode(LoopNode):
             sub = self.create_subscription(MSG_CLASSES[type_name], name, self._callback(t, primary=True), qos,
                                            raw=True)
             t.full = sub.topic_name
+            t.seen, t.expected = self._seen_k.get(key), self.expected.get(key, 0)
             if key in topics.RECORDED or key == topics.CLOCK:  # what nodes send through rsw_graph.codec
                 t.local = local.BUS.reader(sub.topic_name, self._local_callback(t))
             self._topics[key] = t
             if key in per_step:
                 self.expect_publishers(sub, 1)
-        self.counts = {t.key: 0 for t in self._topics.values()}
         self._live: LiveView | None = None
         if self.params.foxglove_port:  # rsw run --foxglove: every recorded topic, live (rsw_bringup.live)
             self._live = LiveView(self.params.foxglove_host, self.params.foxglove_port,
@@ -249,6 +280,11 @@ class RecorderNode(LoopNode):
         self._own_prefixes: set[bytes] = set()  # GUID prefixes of the run's nodes' participants
         self._prefix_names: dict[bytes, set[str]] = {}  # other participants: the node names they showed
         self.create_timer(FLUSH_PERIOD_S, self._tick)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic (the run's own; foreign ones are counted apart)."""
+        return {t.key: t.count for t in self._topics.values()}
 
     # ------------------------------------------------------------ file
 
@@ -366,9 +402,9 @@ class RecorderNode(LoopNode):
     def _origin(self, t: _Topic, data: bytes) -> tuple[bool, bytes]:
         """Whether a message is the run's own, and its untagged bytes (what is recorded)."""
         # Diagnostics (a nested type) go out untagged: their origin is unknown, as before issue 21.
-        if self._key is None or t.key in topics.GLOBAL_RECORDED or t.key == topics.DIAGNOSTICS:
+        if self._key is None or t.tag_topic is None:
             return True, data
-        plain = origin.verify(self._key, topics.relative(t.key), data)
+        plain = origin.verify(self._key, t.tag_topic, data)
         return (False, data) if plain is None else (True, plain)
 
     def _log_time(self, t: _Topic, data: bytes, stamp_ns: int, frame_ok: bool | None = None) -> int:
@@ -378,24 +414,23 @@ class RecorderNode(LoopNode):
         """
         if self.mode == "realtime":
             return time.time_ns()
-        own = t.key not in topics.GLOBAL_RECORDED
         if 0 <= stamp_ns <= self._horizon_ns and (
-                t.key == topics.CLOCK or (own and (frame_ok if frame_ok is not None
-                                                   else cdr_frame_id(data) == topics.FRAME_ID.encode()))):
+                t.is_clock or (t.loop and (frame_ok if frame_ok is not None else cdr_frame_id(data) == _FRAME))):
             self._sim_now = max(self._sim_now, stamp_ns)
             return stamp_ns
         return self._sim_now
 
     def _write(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int) -> None:
         self._check_space(len(data))
-        self._writer.add_message(self._channel(t), log_time=log_time, data=data,
-                                 publish_time=max(0, stamp_ns), sequence=t.count)
+        self._writer.add_message(t.channel if t.channel is not None else self._channel(t), log_time=log_time,
+                                 data=data, publish_time=stamp_ns if stamp_ns > 0 else 0, sequence=t.count)
         t.count += 1
-        self.counts[t.key] = t.count
         if self._live is not None:  # after the file has it: the live view never changes what is recorded
             self._live.log(t.full, data, log_time)
-        self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
-        self._end_ns = max(self._end_ns, log_time)
+        if self._start_ns is None or log_time < self._start_ns:
+            self._start_ns = log_time
+        if log_time > self._end_ns:
+            self._end_ns = log_time
 
     # ------------------------------------------------------------ receiving
 
@@ -428,15 +463,12 @@ class RecorderNode(LoopNode):
         """One received message; with `msg`, the untagged bytes a node of this process sent and the message
         object they encode (rsw_graph.local): no tag to check, and its stamp, frame and step are read
         from the object instead of parsed out of the bytes (the same values: the bytes encode it)."""
+        frame_ok: bool | None
         if msg is not None:
             own, stamp_ns, frame_ok, k = True, *_local_fields(msg)
         else:
             own, data = self._origin(t, data)
-            frame_ok, k = None, None
-            try:
-                stamp_ns = cdr_stamp_ns(data)
-            except (IndexError, ValueError):
-                stamp_ns = 0
+            stamp_ns, frame_ok, k = cdr_peek(data)
         # A foreign message's stamp says nothing about the run's time.
         log_time = self._log_time(t, data, stamp_ns, frame_ok) if own else (
             time.time_ns() if self.mode == "realtime" else self._sim_now)
@@ -450,13 +482,9 @@ class RecorderNode(LoopNode):
 
     def _accept(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int, own: bool, k: int | None = None) -> None:
         """Write one message and count its step: the one place both happen, so they always agree."""
-        seen = self._seen_k.get(t.key)
-        if seen is not None and k is None:
-            try:
-                k = cdr_step_index(data)
-            except (IndexError, ValueError):
-                k = -1
-        k = -1 if k is None else k
+        seen = t.seen
+        if k is None:
+            k = cdr_peek(data)[2] if seen is not None else -1
         if seen is not None and own and self._key is not None and k in seen:  # a replay of a tagged message
             own = False  # already recorded
         if not own:
@@ -465,7 +493,7 @@ class RecorderNode(LoopNode):
         self._write(t, data, log_time, stamp_ns)
         if seen is None or k < 0:
             return
-        if k < self.expected[t.key]:
+        if k < t.expected:
             seen.add(k)
             # The steps held are the fewest of any per-step topic: only worth counting once this one is far enough.
             if (self._progress_pub is not None and not self.closed  # closing: nobody waits for it
@@ -474,7 +502,7 @@ class RecorderNode(LoopNode):
                 if held >= self._progress_sent + topics.PROGRESS_EVERY:
                     self._progress_sent = held
                     self.send(self._progress_pub, UInt64(data=held))
-            if len(seen) == self.expected[t.key] and self.complete():
+            if len(seen) == t.expected and self.complete():
                 self._done_pending = True
 
     def _check_space(self, incoming: int) -> None:

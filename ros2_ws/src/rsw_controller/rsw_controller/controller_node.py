@@ -9,7 +9,6 @@ process, and a resilient controller could read them in place.
 from __future__ import annotations
 
 import dataclasses
-import math
 import operator
 from typing import cast
 
@@ -32,7 +31,7 @@ def validate_measurement(msg: PlantState, k: int, n_x: int, n_modes: int, steps:
         return "" if msg.mode == 0 else f"lost-slot notice with mode {msg.mode} (must be 0)"
     if len(msg.x) != n_x:
         return f"x has length {len(msg.x)}, expected n_x = {n_x}"
-    if not all(map(math.isfinite, msg.x)):
+    if not codec.all_finite(msg.x):
         return "x is not finite"
     if not 1 <= msg.mode <= n_modes:
         return f"mode {msg.mode} not in 1..{n_modes}"

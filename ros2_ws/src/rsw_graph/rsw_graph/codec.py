@@ -16,6 +16,7 @@ primitive arrays (`x`, `u`, ...) are read-only numpy views of the received bytes
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -95,6 +96,12 @@ def f64(values: Any) -> np.ndarray:
     out = np.array(values, dtype=np.float64)
     out.setflags(write=False)
     return out
+
+
+def all_finite(values: Any) -> bool:
+    """Every entry of a float64[] field is finite: on a Python list, since iterating a small numpy
+    array makes a numpy scalar per entry (1.3 µs against 0.4 µs for two entries here, issue 15)."""
+    return all(map(math.isfinite, values.tolist() if hasattr(values, "tolist") else values))
 
 
 def is_message(msg: object) -> bool:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from typing import cast
@@ -25,7 +24,7 @@ def validate_control(msg: ControlInput, k: int, n_u: int, n_modes: int) -> str:
         return f"step index {msg.k} out of order (expected {k})"
     if len(msg.u) != n_u:
         return f"u has length {len(msg.u)}, expected n_u = {n_u}"
-    if not all(map(math.isfinite, msg.u)):
+    if not codec.all_finite(msg.u):
         return "u is not finite"
     if not 1 <= msg.controller_mode <= n_modes:
         return f"controller_mode {msg.controller_mode} not in 1..{n_modes}"
