@@ -73,6 +73,9 @@ class MonitorState:
     # One run only: the window estimates by (successes, samples, design); the window bounds both
     # counts, so after a while every slot's window estimates are found here instead of computed.
     memo: dict[tuple[int, int, float], tuple[float, float, float, bool, bool]] | None = None
+    # One run only: the cumulative deception estimate with its (flagged, tested), reused while a slot
+    # is untested (its counts unchanged: 38 % of example1's slots).
+    last_deception: tuple[int, int, tuple[float, float, float, bool, bool]] | None = None
 
 
 @dataclass(slots=True)
@@ -128,20 +131,26 @@ SCALAR = _Ops(_py_where, math.sqrt, min, max, float)
 BATCH = _Ops(np.where, np.sqrt, np.minimum, np.maximum, lambda v: np.asarray(v, np.float64))
 
 
-def _prepare(ops: _Ops, successes: Any, n: Any) -> tuple[Any, Any, Any, Any, Any]:
-    """(s, n, n > 0, max(n, 1), s / max(n, 1)) as floats: what every interval of successes/n starts from."""
+Prepared = tuple[Any, Any, Any, Any, Any, Any, Any, Any]
+
+
+def _prepare(ops: _Ops, successes: Any, n: Any) -> Prepared:
+    """What every interval of successes/n starts from, as floats: s, n, n > 0, nn = max(n, 1), p = s / nn,
+    and the interval's terms without z (p (1 - p) / nn, 2 nn, 4 nn nn), so an estimate's two
+    intervals compute them once (the same operations in the same order: the same doubles)."""
     n = ops.f64(n)
     pos = n > 0
     s, nn = ops.where(pos, ops.f64(successes), 0.0), ops.maximum(n, 1.0)
-    return s, n, pos, nn, s / nn
+    p = s / nn
+    return s, n, pos, nn, p, p * (1.0 - p) / nn, 2.0 * nn, 4.0 * nn * nn
 
 
-def _wilson(ops: _Ops, prepared: tuple[Any, Any, Any, Any, Any], z: Any, with_high: bool = True) -> tuple[Any, Any]:
-    s, n, pos, nn, p = prepared
+def _wilson(ops: _Ops, prepared: Prepared, z: Any, with_high: bool = True) -> tuple[Any, Any]:
+    s, n, pos, nn, p, spread, two_nn, four_nn2 = prepared
     z2 = z * z
     denom = 1.0 + z2 / nn
-    center = (p + z2 / (2.0 * nn)) / denom
-    half = z * ops.sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn)) / denom
+    center = (p + z2 / two_nn) / denom
+    half = z * ops.sqrt(spread + z2 / four_nn2) / denom
     low = ops.where(pos, ops.where(s <= 0.0, 0.0, center - half), math.nan)
     if not with_high:
         return low, None
@@ -266,9 +275,16 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
     n_w = ops.minimum(slots, spec.window)
     lost_n, tested_n, flagged_n, beyond_n = st.lost + lost, st.tested + test, st.flagged + flag, st.beyond + beyond
     # The four estimates: (successes, samples, design rate) cumulative and over the window.
+    last = st.last_deception
+    if last is not None and last[0] == flagged_n and last[1] == tested_n:
+        deception = last[2]
+    else:
+        deception = _estimate(spec, ops, flagged_n, tested_n, spec.design_alpha)
+        if st.memo is not None:
+            last = (flagged_n, tested_n, deception)
     est = (_estimate(spec, ops, lost_n, slots, spec.design_beta),
            _window_estimate(spec, ops, st.memo, lost_w, n_w, spec.design_beta),
-           _estimate(spec, ops, flagged_n, tested_n, spec.design_alpha),
+           deception,
            _window_estimate(spec, ops, st.memo, flagged_w, tested_w, spec.design_alpha))
     rate, low, high, over, above = zip(*est, strict=True)
     # Hysteresis: raised on strong evidence (the alarm_z lower bound above the design rate),
@@ -280,7 +296,7 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
                        verified=testable & (st.verified | ok), slots=slots, lost=lost_n, tested=tested_n,
                        flagged=flagged_n, beyond=beyond_n, ring_lost=st.ring_lost, ring_tested=st.ring_tested,
                        ring_flagged=st.ring_flagged, lost_w=lost_w, tested_w=tested_w, flagged_w=flagged_w,
-                       alarm=alarm, memo=st.memo)
+                       alarm=alarm, memo=st.memo, last_deception=last)
     values: tuple[Any, ...] = (
         verdict, where(testable, r, math.nan), slots, lost_n, rate[0], low[0], high[0], rate[1], low[1], high[1],
         tested_n, flagged_n, rate[2], low[2], high[2], rate[3], low[3], high[3], beyond_n, alarm, n_w, tested_w)
