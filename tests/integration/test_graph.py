@@ -176,3 +176,18 @@ def test_bad_scenario_exits_2_and_writes_nothing(tmp_path: Path) -> None:
     assert not out.exists()
     res = rsw("run", "no_such_scenario", "--out", str(out))
     assert res.returncode == 2 and "neither a built-in" in res.stderr and not out.exists()
+
+
+def test_every_node_process_reports_its_cpu_time_last(runs: dict[str, Path]) -> None:
+    """rsw bench reads each process's CPU per step from these lines (issue 15): one per process, all threads."""
+    from rsw_bench.bench import _process_cpu_seconds
+    from rsw_bringup import launcher
+
+    for key, groups in (("a", {"plant", "attacker", "controller", "recorder"}),
+                        ("inproc", {"plant,attacker,controller,recorder"})):
+        logs = launcher.logs_dir(runs[key])
+        cpu = _process_cpu_seconds(logs)
+        assert set(cpu) == groups, (key, cpu)
+        assert all(0.0 < s < 600.0 for s in cpu.values()), cpu
+        for f in logs.glob("*.log"):  # the last line a process writes (teardown's own output aside)
+            assert "used" in f.read_text().rstrip().splitlines()[-1], f

@@ -99,6 +99,16 @@ def _plant_loop_seconds(logs: Path) -> float | None:
     return stamps[b"ran"] - stamps[b"all"]
 
 
+def _process_cpu_seconds(logs: Path) -> dict[str, float]:
+    """CPU seconds of each node process of a run (rsw_bringup.host.report_cpu), by its nodes ("plant", ...)."""
+    from rsw_bringup import host
+
+    out: dict[str, float] = {}
+    for f in sorted(logs.glob("*.log")):
+        out.update(host.cpu_seconds(f.read_text(errors="replace")))
+    return out
+
+
 def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> dict[str, Any]:
     from rsw_analysis import inspect_run
     from rsw_core import scenario as scn
@@ -113,7 +123,8 @@ def _loop_once(steps: int, layout: str, record: bool, work: Path, tag: str) -> d
         raise BenchError(f"loop {tag} ({steps} steps): {exc}") from exc
     loop_s = _plant_loop_seconds(res.logs)
     row: dict[str, Any] = {"steps": steps, "seconds": res.seconds, "loop_seconds": loop_s,
-                           "in_run_steps_per_s": steps / loop_s if loop_s else None}
+                           "in_run_steps_per_s": steps / loop_s if loop_s else None,
+                           "cpu_seconds": _process_cpu_seconds(res.logs)}
     if record:
         summary = inspect_run.inspect(out)
         if not summary["complete"]:
@@ -131,10 +142,15 @@ def measure_loop(steps: int, layout: str, record: bool, work: Path, tag: str) ->
     big_run = _loop_once(steps, layout, record, work, tag)
     small_run = _loop_once(small, layout, record, work, tag)
     dt = big_run["seconds"] - small_run["seconds"]
+    # CPU a step costs each process: start-up, discovery and finalization cancel in the difference.
+    big_cpu, small_cpu = big_run["cpu_seconds"], small_run["cpu_seconds"]
+    cpu = {name: 1e3 * (big_cpu[name] - small_cpu[name]) / (steps - small)
+           for name in big_cpu if name in small_cpu} if steps > small else {}
     return {
         "layout": layout, "record": record,
         "steps_per_s": big_run["in_run_steps_per_s"],  # the N-step run's loop, timed by the plant
         "steps_per_s_difference": (steps - small) / dt if dt > 0 else None,
+        "cpu_ms_per_step": cpu,
         "runs": [big_run, small_run],
     }
 
@@ -305,6 +321,10 @@ def _machine() -> dict[str, Any]:
     }
 
 
+def _ms(us: Any) -> float | None:
+    return us / 1e3 if isinstance(us, (int, float)) else None
+
+
 def _ratio(a: float | None, b: float | None) -> float | None:
     return a / b if a and b else None
 
@@ -339,6 +359,13 @@ def _table(out: dict[str, Any]) -> str:
     if "loop" in out["suites"]:
         lines.append(f"loop / fastest rclpy ring: recorded {r(out['ratio_loop_to_ring'])}, unrecorded "
                  f"{r(out['ratio_loop_unrecorded_to_ring'])}, in-process {r(out['ratio_in_process_to_ring'])}")
+        def cpu(v: dict[str, float] | None) -> str:
+            return "n/a" if not v else ", ".join(f"{k} {ms:.3f}" for k, ms in sorted(v.items()))
+
+        hop = out["rclpy_ring_events_cpu_ms_per_hop"]
+        lines.append(f"CPU ms per step: recorded {cpu(out['loop_cpu_ms_per_step'])}; unrecorded "
+                     f"{cpu(out['loop_unrecorded_cpu_ms_per_step'])}; EventsExecutor ring per hop "
+                     f"{'n/a' if hop is None else f'{hop:.3f}'}")
         lines.append("steps/s: N / the plant's own loop time in the N-step run; by diff.: (N - N/5) / "
                      "(wall(N) - wall(N/5)); rings: cycles/s after warm-up")
     rt = out.get("realtime")
@@ -602,6 +629,11 @@ def main(args: argparse.Namespace) -> int:
     loop = rate("loop", "steps_per_s")
     loop_unrec = rate("loop_unrecorded", "steps_per_s")
     in_proc = rate("in_process", "steps_per_s")
+    def cpu_of(key: str, field: str, rate_field: str = "steps_per_s") -> Any:
+        """`field` of the fastest repeat: the CPU behind the figure reported."""
+        rows = [r for r in details.get(key, []) if r and r.get(rate_field)]
+        return (max(rows, key=lambda r: r[rate_field]).get(field) or None) if rows else None
+
     sim = (details.get("sim") or [None])[0]
     sim_big = sim["simulator"].get(max(sim["simulator"], key=int)) if sim and sim.get("simulator") else None
     mon = (details.get("monitor_step") or [None])[0]
@@ -624,6 +656,12 @@ def main(args: argparse.Namespace) -> int:
         "ratio_loop_to_ring": _ratio(loop, ring),
         "ratio_loop_unrecorded_to_ring": _ratio(loop_unrec, ring),
         "ratio_in_process_to_ring": _ratio(in_proc, ring),
+        # CPU per step of each node process (ms, all threads; the difference of the N- and N/5-step runs)
+        # and per cycle of one ring process (ms, over its timed cycles): what bounds a serial chain.
+        "loop_cpu_ms_per_step": cpu_of("loop", "cpu_ms_per_step"),
+        "loop_unrecorded_cpu_ms_per_step": cpu_of("loop_unrecorded", "cpu_ms_per_step"),
+        "in_process_cpu_ms_per_step": cpu_of("in_process", "cpu_ms_per_step"),
+        "rclpy_ring_events_cpu_ms_per_hop": _ms(cpu_of("ring_events", "cpu_us_per_cycle", "cycles_per_s")),
         # The simulator at its largest size (10,000 x 1,000): wall and CPU run-steps/s.
         "sim_run_steps_per_s": sim_big["run_steps_per_s"] if sim_big else None,
         "sim_run_steps_per_cpu_s": sim_big["run_steps_per_cpu_s"] if sim_big else None,

@@ -63,15 +63,18 @@ class _Timer:
         self.cycles, self.warmup = cycles, warmup
         self.n = 0
         self.stamps: list[int] = []
+        self.cpu_ns: list[int] = []  # this process's CPU time (all threads) at the first and the last stamp
 
     def lap(self) -> bool:
         """Record one completed cycle; True when the measurement is complete."""
         self.n += 1
         if self.n >= self.warmup:
             self.stamps.append(time.perf_counter_ns())
+            if len(self.stamps) == 1 or self.n >= self.warmup + self.cycles:
+                self.cpu_ns.append(time.process_time_ns())
         return self.n >= self.warmup + self.cycles
 
-    def result(self) -> dict[str, float | int]:
+    def result(self) -> dict[str, float | int | None]:
         s = self.stamps
         laps = [b - a for a, b in itertools.pairwise(s)]
         seconds = (s[-1] - s[0]) / 1e9
@@ -83,6 +86,8 @@ class _Timer:
             "median_us": statistics.median(laps) / 1e3,
             "p99_us": laps[min(len(laps) - 1, int(0.99 * len(laps)))] / 1e3,
             "max_us": laps[-1] / 1e3,
+            # A's CPU over the timed cycles: one hop's (every role takes one per cycle), DDS threads included.
+            "cpu_us_per_cycle": (self.cpu_ns[-1] - self.cpu_ns[0]) / 1e3 / len(laps) if len(self.cpu_ns) == 2 else None,
         }
 
 

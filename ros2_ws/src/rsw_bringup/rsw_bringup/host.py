@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import functools
 import os
+import re
+import resource
 import signal
 import sys
 
@@ -76,8 +78,29 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     die_with_launcher()
     factories = [functools.partial(make_node, name) for name in names]
-    return spin.run(factories, argv, label="rsw host", where=",".join(names), interrupted_code=EXIT_INTERRUPTED,
+    code = spin.run(factories, argv, label="rsw host", where=",".join(names), interrupted_code=EXIT_INTERRUPTED,
                     watch=functools.partial(heartbeat.start, names))
+    report_cpu(",".join(names))
+    return code
+
+
+CPU_LINE = "rsw host: {names} used {user:.3f} s user and {system:.3f} s system CPU"
+_CPU_RE = re.compile(r"rsw host: (\S+) used ([0-9.]+) s user and ([0-9.]+) s system CPU")
+
+
+def cpu_seconds(log_text: str) -> dict[str, float]:
+    """CPU seconds (user + system) by process, from the report_cpu lines of node logs ("plant": 1.9)."""
+    return {m.group(1): float(m.group(2)) + float(m.group(3)) for m in _CPU_RE.finditer(log_text)}
+
+
+def report_cpu(names: str) -> None:
+    """The process's CPU time (all its threads: the executor's and DDS's), last in its log.
+
+    What a node process costs, read by `rsw bench` (the difference of two runs' lines is the CPU a
+    step costs each process: issue 15) and by anyone reading the logs of a slow run.
+    """
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    print(CPU_LINE.format(names=names, user=ru.ru_utime, system=ru.ru_stime), file=sys.stderr, flush=True)
 
 if __name__ == "__main__":
     sys.exit(main())
