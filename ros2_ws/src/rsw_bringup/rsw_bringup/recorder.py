@@ -139,7 +139,7 @@ def cdr_frame_id(data: bytes) -> bytes:
 def cdr_peek(data: bytes) -> tuple[int, bool | None, int]:
     """(stamp ns, frame_id is the loop's, k) in one pass: what cdr_stamp_ns, cdr_frame_id and
     cdr_step_index read, each field as its helper gives it or, where the bytes are cut short
-    before it, 0, None and -1 (issue 15: the three parses were a tenth of a message's Python).
+    before it, 0, None and -1 (issue 15: the three parses were a sixth of a received message's Python).
     k is meaningful only for the rsw types (Header first, then uint64 k)."""
     n = len(data)
     if n < 12:
