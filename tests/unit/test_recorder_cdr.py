@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 
 from rsw_bringup import recorder
 from rsw_graph import topics
-from rsw_msgs.msg import ControlInput, PlantState
+from rsw_msgs.msg import ControlInput, MonitorAlarm, MonitorStatus, PlantState
 
 RSW_TYPES = sorted(t for t in recorder.MSG_CLASSES if t.startswith("rsw_msgs/"))
 
@@ -113,6 +113,24 @@ def test_a_truncated_message_is_refused_not_read_as_zeros() -> None:
             else:
                 peek(data[:cut])
     assert recorder.cdr_step_index(data[:28]) == 41
+
+
+@pytest.mark.parametrize("frame_id", ["", "r", "rsw", "abcd", "abcdefgh", "x" * 37])
+def test_alarm_bits_and_alarm_kind_are_found_past_k(frame_id: str) -> None:
+    """The recorder counts the alarms a run owes from each status's alarm bits, and tells alarms apart by
+    kind: both read at fixed offsets past k, checked on rclpy's own bytes with every other field set."""
+    st = MonitorStatus(k=9, verdict=3, residual=0.5, slots=11, lost=2, dos_rate=0.1, dos_low=0.01, dos_high=0.3,
+                       dos_window_rate=0.2, dos_window_low=0.02, dos_window_high=0.4, tested=7, flagged=1,
+                       deception_rate=0.14, deception_low=0.05, deception_high=0.5, deception_window_rate=0.1,
+                       deception_window_low=0.03, deception_window_high=0.6, beyond_bound=3, alarm=5,
+                       window_slots=200, window_tested=150)
+    al = MonitorAlarm(k=9, kind=4, raised=True, estimate=0.2, low=0.1, high=0.3, design=0.05)
+    for m, at, want in ((st, recorder.STATUS_ALARM_AT, 5), (al, recorder.ALARM_KIND_AT, 4)):
+        m.header.frame_id = frame_id
+        data = bytes(serialize_message(m))
+        assert recorder.cdr_u8_after_k(data, at) == want
+        cut = next(n for n in range(len(data)) if recorder.cdr_u8_after_k(data[:n + 1], at) == want)
+        assert recorder.cdr_u8_after_k(data[:cut], at) == -1  # a cut message has no such byte
 
 
 def _peeks_one_by_one(data: bytes) -> tuple[int, bool | None, int]:

@@ -157,6 +157,20 @@ def cdr_peek(data: bytes) -> tuple[int, bool | None, int]:
 
 
 _FRAME = topics.FRAME_ID.encode()
+# Byte offsets from k (8-byte aligned, so fixed): MonitorStatus.alarm (after 19 eight-byte fields and
+# verdict's padding) and MonitorAlarm.kind. tests/unit/test_recorder_cdr.py checks them against rclpy.
+STATUS_ALARM_AT = 160
+ALARM_KIND_AT = 8
+
+
+def cdr_u8_after_k(data: bytes, at: int) -> int:
+    """The uint8 `at` bytes past k in a serialized rsw message, or -1 where the bytes are cut short."""
+    n = len(data)
+    if n < 16:
+        return -1
+    pos = 16 + int.from_bytes(data[12:16], _order(data))
+    pos += (-(pos - 4)) % 8 + at
+    return data[pos] if n > pos else -1
 
 
 def _need(data: bytes, n: int) -> None:
@@ -212,6 +226,8 @@ class _Topic:
         self.tag_topic = topics.relative(key) if loop and key != topics.DIAGNOSTICS else None
         self.loop = loop
         self.is_clock = key == topics.CLOCK
+        self.is_alarm = key == topics.ALARM  # counted by (k, kind), against what the statuses imply
+        self.is_status = key == topics.MONITOR  # its alarm bits say how many alarms there are
         self.seen: set[int] | None = None  # the distinct steps recorded, for a per-step topic
         self.expected = 0
 
@@ -230,6 +246,21 @@ class RecorderNode(LoopNode):
         # x(N) is published too; every other topic has exactly one message per step.
         per_step = topics.PER_STEP_REALTIME if self.mode == "realtime" else topics.PER_STEP
         self.expected = {t: (n + 1 if t == topics.STATE else n) for t in per_step}
+        # The other topics whose count the scenario fixes: the file is complete only with all of them
+        # too. Completion on the loop's topics alone lost the tail of /clock in CI: a sample lost on
+        # the way waits for its writer's next heartbeat (seconds) to be resent, and in the meantime
+        # the loop, paced by its own topics, finished and the file closed without the rest.
+        sc = self.scenario
+        if self.mode == "lockstep":
+            self.expected[topics.CLOCK] = n + 1  # k * sample_time for k = 0..N
+        if sc.noise.measurement is not None:
+            self.expected[topics.SENSOR] = n
+        if self.mode == "lockstep" and sc.detector is not None:
+            self.expected[topics.DETECTOR] = n
+        # Alarms are few, but their number follows from the statuses: one per bit that changes from
+        # the previous slot's (monitor.alarm_edges). Lockstep only: there every slot has a status.
+        self._alarm_bits = bytearray(n) if self.mode == "lockstep" else None
+        self._alarms_seen: set[int] = set()  # k * 8 + kind of the run's own alarms
         self._horizon_ns = n * self.dt_ns
         self._sim_now = 0
         # Distinct step indices seen per topic: a rogue publisher's duplicates or out-of-range
@@ -483,18 +514,27 @@ class RecorderNode(LoopNode):
     def _accept(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int, own: bool, k: int | None = None) -> None:
         """Write one message and count its step: the one place both happen, so they always agree."""
         seen = t.seen
-        if k is None:
-            k = cdr_peek(data)[2] if seen is not None else -1
-        if seen is not None and own and self._key is not None and k in seen:  # a replay of a tagged message
+        if t.is_clock:  # no k field: its step is its time
+            k = stamp_ns // self.dt_ns if stamp_ns % self.dt_ns == 0 else -1
+        elif k is None:
+            k = cdr_peek(data)[2] if seen is not None or t.is_alarm else -1
+        # A replay of a tagged message (an untagged one, /clock, cannot be told from the original).
+        if own and self._key is not None and t.tag_topic is not None and (
+                k in seen if seen is not None else t.is_alarm and self._alarm_key(data, k) in self._alarms_seen):
             own = False  # already recorded
         if not own:
             self._write_foreign(t, data, log_time, stamp_ns)
             return
         self._write(t, data, log_time, stamp_ns)
+        if t.is_alarm:
+            self._note_alarm(data, k)
+            return
         if seen is None or k < 0:
             return
         if k < t.expected:
             seen.add(k)
+            if t.is_status and self._alarm_bits is not None:
+                self._alarm_bits[k] = max(0, cdr_u8_after_k(data, STATUS_ALARM_AT))
             # The steps held are the fewest of any per-step topic: only worth counting once this one is far enough.
             if (self._progress_pub is not None and not self.closed  # closing: nobody waits for it
                     and len(seen) >= self._progress_sent + topics.PROGRESS_EVERY):
@@ -504,6 +544,30 @@ class RecorderNode(LoopNode):
                     self.send(self._progress_pub, UInt64(data=held))
             if len(seen) == t.expected and self.complete():
                 self._done_pending = True
+
+    @staticmethod
+    def _alarm_key(data: bytes, k: int) -> int:
+        return k * 8 + cdr_u8_after_k(data, ALARM_KIND_AT) if k >= 0 else -1
+
+    def _note_alarm(self, data: bytes, k: int) -> None:
+        """Count one of the run's own alarms; the last one missing may be what completes the file."""
+        key = self._alarm_key(data, k)
+        if self._alarm_bits is None or not 0 <= k < len(self._alarm_bits) or key in self._alarms_seen:
+            return
+        self._alarms_seen.add(key)
+        if self.complete():
+            self._done_pending = True
+
+    def _alarms_expected(self) -> int:
+        """The alarm messages the statuses imply (each changed bit from the slot before, from 0)."""
+        bits = self._alarm_bits
+        if bits is None:
+            return 0
+        prev, total = 0, 0
+        for b in bits:
+            total += (prev ^ b).bit_count()
+            prev = b
+        return total
 
     def _check_space(self, incoming: int) -> None:
         """Stop before the disk is full, while the file can still be finalized with what fit."""
@@ -587,7 +651,9 @@ class RecorderNode(LoopNode):
         self._file.flush()
 
     def complete(self) -> bool:
-        return all(len(self._seen_k[t]) == n for t, n in self.expected.items())
+        if not all(len(self._seen_k[t]) == n for t, n in self.expected.items()):
+            return False
+        return self._alarm_bits is None or len(self._alarms_seen) == self._alarms_expected()
 
     # ------------------------------------------------------------ finishing
 
@@ -603,7 +669,7 @@ class RecorderNode(LoopNode):
             self._channel(t)  # every topic has a channel, with or without messages
             self._offers(t)  # the last look at who else publishes (nothing once the context is gone)
         complete = self.complete()
-        steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t != topics.STATE)
+        steps_recorded = min(len(self._seen_k[t]) for t in self.expected if t not in (topics.STATE, topics.CLOCK))
         result = runinfo.RunResult(complete=complete, steps_recorded=steps_recorded,
                                    counts={t.full: t.count for t in self._topics.values()})
         if self.error:

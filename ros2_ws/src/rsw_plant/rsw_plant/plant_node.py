@@ -107,7 +107,7 @@ class PlantNode(LoopNode):
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
         head = codec.header(self.k, self.dt_ns)
-        # /clock first: the recorder's file is complete with x(N), so time N must be in by then.
+        # /clock first: time k is out before x(k) (the recorder's file waits for both, whatever order DDS gives).
         if self._clock_pub is not None:
             self.send(self._clock_pub, codec.Clock(clock=head.stamp))
         mode = int(self.sigma[self.k])
