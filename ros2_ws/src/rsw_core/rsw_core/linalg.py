@@ -72,6 +72,13 @@ def quad(v: Array, m: Array) -> Array:
 
 def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
     """matvec's fixed-order sums on components: entry i is m[i][0] v[0] + m[i][1] v[1] + ..."""
+    # The paper's sizes written out (the same operations in the same order; the loop costs a third more).
+    if len(v) == 2:
+        v0, v1 = v
+        return [row[0] * v0 + row[1] * v1 for row in m]
+    if len(v) == 1:
+        v0 = v[0]
+        return [row[0] * v0 for row in m]
     out = []
     for row in m:
         acc = row[0] * v[0]
@@ -83,6 +90,8 @@ def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
 
 def csqnorm(v: Sequence[Any]) -> Any:
     """sqnorm's fixed-order sum on components."""
+    if len(v) == 2:
+        return v[0] * v[0] + v[1] * v[1]
     acc = v[0] * v[0]
     for c in v[1:]:
         acc = acc + c * c

@@ -292,11 +292,12 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
     raised = where(over[0] | over[1], ALARM_DOS, 0) | where(over[2] | over[3], ALARM_DECEPTION, 0)
     held = (where(above[0] | above[1], ALARM_DOS, 0) | where(above[2] | above[3], ALARM_DECEPTION, 0)) & st.alarm
     alarm = raised | held | where(beyond_n >= 1, ALARM_BOUND, 0)
-    new = MonitorState(pred=tuple(where(d, p, q) for p, q in zip(pred, pred0, strict=True)), have=d,
-                       verified=testable & (st.verified | ok), slots=slots, lost=lost_n, tested=tested_n,
-                       flagged=flagged_n, beyond=beyond_n, ring_lost=st.ring_lost, ring_tested=st.ring_tested,
-                       ring_flagged=st.ring_flagged, lost_w=lost_w, tested_w=tested_w, flagged_w=flagged_w,
-                       alarm=alarm, memo=st.memo, last_deception=last)
+    # where(d, pred, pred0): on a scalar d one branch, not a call per component (issue 15).
+    keep = (tuple(pred) if d else pred0) if ops is SCALAR else tuple(
+        where(d, p, q) for p, q in zip(pred, pred0, strict=True))
+    new = MonitorState(keep, d, testable & (st.verified | ok), slots, lost_n, tested_n, flagged_n, beyond_n,
+                       st.ring_lost, st.ring_tested, st.ring_flagged, lost_w, tested_w, flagged_w, alarm, st.memo,
+                       last)
     values: tuple[Any, ...] = (
         verdict, where(testable, r, math.nan), slots, lost_n, rate[0], low[0], high[0], rate[1], low[1], high[1],
         tested_n, flagged_n, rate[2], low[2], high[2], rate[3], low[3], high[3], beyond_n, alarm, n_w, tested_w)
