@@ -112,6 +112,29 @@ def test_component_sums_equal_matvec_in_every_batch_shape() -> None:
     assert np.array_equal(linalg.modal(m, np.int64(3)), m[2])
 
 
+@pytest.mark.parametrize(("n_x", "n_u"), [(2, 1), (2, 2), (3, 1), (1, 1)])
+def test_written_out_component_sums_equal_matvec_bit_for_bit(n_x: int, n_u: int) -> None:
+    """cmatvec, caffine, csqnorm and csqdist write the paper's sizes out (issue 15): on those sizes and
+    others, as floats and on batch arrays, the same doubles as matvec and sqnorm (signed zeros included)."""
+    g = np.random.default_rng(n_x * 10 + n_u)
+    for _ in range(200):
+        A, B = g.standard_normal((n_x, n_x)), g.standard_normal((n_x, n_u))
+        K = g.standard_normal((n_u, n_x))
+        x, w, u = g.standard_normal(n_x), g.standard_normal(n_x), g.standard_normal(n_u)
+        x[g.random(n_x) < 0.2] = -0.0
+        want = linalg.matvec(A, x) + linalg.matvec(B, u)
+        got = linalg.caffine(A.tolist(), x.tolist(), B.tolist(), u.tolist())
+        assert np.array_equal(np.array(got), want) and np.array_equal(np.signbit(got), np.signbit(want))
+        assert np.array_equal(np.array(linalg.cmatvec(K.tolist(), x.tolist())), linalg.matvec(K, x))
+        assert linalg.csqnorm(x.tolist()) == float(linalg.sqnorm(x))
+        assert linalg.csqdist(x.tolist(), w.tolist()) == float(linalg.sqnorm(x - w))
+    # Components as arrays of a batch shape (the monitor's batch path): each run's row, the same doubles.
+    X, U = g.standard_normal((5, n_x)), g.standard_normal((5, n_u))
+    rows = linalg.caffine([[A[i, j] for j in range(n_x)] for i in range(n_x)], [X[:, j] for j in range(n_x)],
+                          [[B[i, j] for j in range(n_u)] for i in range(n_x)], [U[:, j] for j in range(n_u)])
+    assert np.array_equal(np.stack(rows, axis=-1), linalg.matvec(A, X) + linalg.matvec(B, U))
+
+
 @pytest.mark.parametrize("name", ["example1", "example3-mixed", "example3-noisy"])
 def test_blocks_of_runs_equal_one_batch(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """simulate steps a large batch block by block (simulate.BLOCK_RUNS): the same numbers as one block."""

@@ -72,13 +72,12 @@ def quad(v: Array, m: Array) -> Array:
 
 def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
     """matvec's fixed-order sums on components: entry i is m[i][0] v[0] + m[i][1] v[1] + ..."""
-    # The paper's sizes written out (the same operations in the same order; the loop costs a third more).
-    if len(v) == 2:
+    # The paper's sizes (K is 1 x 2) written out: the same operations in the same order, without a
+    # comprehension (on Python 3.11 a comprehension is a function call: most of the time here).
+    if len(v) == 2 and len(m) == 1:
+        ((m0, m1),) = m
         v0, v1 = v
-        return [row[0] * v0 + row[1] * v1 for row in m]
-    if len(v) == 1:
-        v0 = v[0]
-        return [row[0] * v0 for row in m]
+        return [m0 * v0 + m1 * v1]
     out = []
     for row in m:
         acc = row[0] * v[0]
@@ -88,11 +87,31 @@ def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
     return out
 
 
+def caffine(a: Sequence[Sequence[Any]], x: Sequence[Any], b: Sequence[Sequence[Any]], u: Sequence[Any]) -> list[Any]:
+    """A x + B u on components: entry i is (A x)_i + (B u)_i, each product's sum in cmatvec's order."""
+    if len(x) == 2 and len(u) == 1 and len(a) == 2:  # the paper's examples, written out as cmatvec's
+        (a00, a01), (a10, a11) = a
+        (b0,), (b1,) = b
+        x0, x1 = x
+        u0 = u[0]
+        return [a00 * x0 + a01 * x1 + b0 * u0, a10 * x0 + a11 * x1 + b1 * u0]
+    return [p + q for p, q in zip(cmatvec(a, x), cmatvec(b, u), strict=True)]
+
+
 def csqnorm(v: Sequence[Any]) -> Any:
     """sqnorm's fixed-order sum on components."""
     if len(v) == 2:
-        return v[0] * v[0] + v[1] * v[1]
+        v0, v1 = v
+        return v0 * v0 + v1 * v1
     acc = v[0] * v[0]
     for c in v[1:]:
         acc = acc + c * c
     return acc
+
+
+def csqdist(v: Sequence[Any], w: Sequence[Any]) -> Any:
+    """csqnorm of v - w: the differences first, then csqnorm's sum (the same floats as on a list of them)."""
+    if len(v) == 2 and len(w) == 2:
+        d0, d1 = v[0] - w[0], v[1] - w[1]
+        return d0 * d0 + d1 * d1
+    return csqnorm([a - b for a, b in zip(v, w, strict=True)])

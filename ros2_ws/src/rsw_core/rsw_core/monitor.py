@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from rsw_core.linalg import Array, cmatvec, csqnorm
+from rsw_core.linalg import Array, caffine, csqdist, csqnorm
 
 IntArray = np.ndarray
 
@@ -233,8 +233,8 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
     if not isinstance(delivered, np.ndarray) or delivered.ndim == 0:
         ops = SCALAR
         d = bool(delivered)
-        y_c = [float(v) for v in y] if d else [0.0] * len(st.pred)  # lost slots may carry anything
-        u_c = [float(v) for v in u]
+        y_c = list(map(float, y)) if d else [0.0] * len(st.pred)  # lost slots may carry anything
+        u_c = list(map(float, u))
         s = (int(mode) if d else 1) - 1
         A_s = (A if isinstance(A, list) else A.tolist())[s]
         B_s = (B if isinstance(B, list) else B.tolist())[s]
@@ -251,7 +251,7 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
         B_s = [[B_all[..., i, j] for j in range(B_all.shape[-1])] for i in range(B_all.shape[-2])]
     where, sqrt = ops.where, ops.sqrt
     pred0 = st.pred
-    r = sqrt(csqnorm([a - b for a, b in zip(y_c, pred0, strict=True)]))
+    r = sqrt(csqdist(y_c, pred0))
     ok = r <= spec.tol * (1.0 + sqrt(csqnorm(pred0)))
     testable = d & st.have
     test = testable & st.verified
@@ -261,8 +261,8 @@ def step(spec: MonitorSpec, st: MonitorState, A: Array | list[list[list[float]]]
     verdict = where(lost, VERDICT_LOST, where(flag, VERDICT_FLAGGED, where(test, VERDICT_CONSISTENT,
                                                                             VERDICT_UNTESTED)))
     # A flagged packet is ignored: the verified prediction is the true state and stays the anchor.
-    anchor = [where(flag, p, v) for p, v in zip(pred0, y_c, strict=True)]
-    pred = [a + b for a, b in zip(cmatvec(A_s, anchor), cmatvec(B_s, u_c), strict=True)]
+    anchor = (pred0 if flag else y_c) if ops is SCALAR else [where(flag, p, v) for p, v in zip(pred0, y_c, strict=True)]
+    pred = caffine(A_s, anchor, B_s, u_c)
     # Every run of a batch has seen the same number of slots, so one ring position serves all.
     idx = (int(np.ravel(st.slots)[0]) if np.size(st.slots) else 0) if ops is BATCH else st.slots
     idx %= spec.window

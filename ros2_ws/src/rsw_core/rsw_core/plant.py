@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rsw_core.linalg import Array, cmatvec, matvec, modal
+from rsw_core.linalg import Array, caffine, matvec, modal
 
 Rows = Sequence[Sequence[Sequence[float]]]  # per mode, a matrix as nested lists (ndarray.tolist())
 
@@ -21,5 +21,5 @@ def step_one(A: Rows, B: Rows, sigma: int, x: list[float], u: list[float],
              w: list[float] | None = None) -> list[float]:
     """`step` for one run as Python floats (the plant node), A and B as nested lists: the same floats."""
     s = sigma - 1
-    nxt = [a + b for a, b in zip(cmatvec(A[s], x), cmatvec(B[s], u), strict=True)]
+    nxt = caffine(A[s], x, B[s], u)
     return nxt if w is None else [a + b for a, b in zip(nxt, w, strict=True)]
