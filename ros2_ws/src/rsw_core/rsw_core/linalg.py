@@ -72,12 +72,15 @@ def quad(v: Array, m: Array) -> Array:
 
 def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
     """matvec's fixed-order sums on components: entry i is m[i][0] v[0] + m[i][1] v[1] + ..."""
-    # The paper's sizes (K is 1 x 2) written out: the same operations in the same order, without a
-    # comprehension (on Python 3.11 a comprehension is a function call: most of the time here).
-    if len(v) == 2 and len(m) == 1:
-        ((m0, m1),) = m
+    # The paper's sizes (K is 1 x 2 or 2 x 2) written out: the same operations in the same order,
+    # without a comprehension (on Python 3.11 a comprehension is a function call: most of the time here).
+    if len(v) == 2 and len(m) in (1, 2):
         v0, v1 = v
-        return [m0 * v0 + m1 * v1]
+        if len(m) == 1:
+            ((m0, m1),) = m
+            return [m0 * v0 + m1 * v1]
+        (m00, m01), (m10, m11) = m
+        return [m00 * v0 + m01 * v1, m10 * v0 + m11 * v1]
     out = []
     for row in m:
         acc = row[0] * v[0]
@@ -89,12 +92,16 @@ def cmatvec(m: Sequence[Sequence[Any]], v: Sequence[Any]) -> list[Any]:
 
 def caffine(a: Sequence[Sequence[Any]], x: Sequence[Any], b: Sequence[Sequence[Any]], u: Sequence[Any]) -> list[Any]:
     """A x + B u on components: entry i is (A x)_i + (B u)_i, each product's sum in cmatvec's order."""
-    if len(x) == 2 and len(u) == 1 and len(a) == 2:  # the paper's examples, written out as cmatvec's
+    if len(x) == 2 and len(a) == 2 and len(u) in (1, 2):  # the paper's examples (n_u 1 or 2), written out as cmatvec's
         (a00, a01), (a10, a11) = a
-        (b0,), (b1,) = b
         x0, x1 = x
-        u0 = u[0]
-        return [a00 * x0 + a01 * x1 + b0 * u0, a10 * x0 + a11 * x1 + b1 * u0]
+        if len(u) == 1:
+            (b0,), (b1,) = b
+            u0 = u[0]
+            return [a00 * x0 + a01 * x1 + b0 * u0, a10 * x0 + a11 * x1 + b1 * u0]
+        (b00, b01), (b10, b11) = b
+        u0, u1 = u
+        return [(a00 * x0 + a01 * x1) + (b00 * u0 + b01 * u1), (a10 * x0 + a11 * x1) + (b10 * u0 + b11 * u1)]
     return [p + q for p, q in zip(cmatvec(a, x), cmatvec(b, u), strict=True)]
 
 
