@@ -61,3 +61,12 @@ def read_mcap_ros2(path: Path) -> tuple[dict[str, list[dict[str, Any]]], dict[st
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         summary = reader.get_summary()
     return out, meta, summary
+
+
+def raw_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """(log time, CDR bytes) of every message by topic, in file order: what two recordings must share."""
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((message.log_time, message.data))
+    return out

@@ -19,23 +19,15 @@ from pathlib import Path
 
 import pytest
 from conftest import rsw
-from mcap.reader import make_reader
 
 from integration.procs import free_domain
+from integration.readers import raw_by_topic
 from integration.test_beyond_graph import write_scenario
 from rsw_graph import origin, topics
 from rsw_graph.params import RunParams, params_yaml
 
 REFEED = Path(__file__).with_name("refeed.py")
 STEPS = 300
-
-
-def _messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    out: dict[str, list[tuple[int, bytes]]] = {}
-    with open(path, "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            out.setdefault(channel.topic, []).append((message.log_time, message.data))
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +47,7 @@ def source(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 def test_the_file_waits_for_every_message_the_scenario_fixes(source: tuple[Path, Path], tmp_path: Path,
                                                              hold: str) -> None:
     sc_file, src = source
-    want = _messages(src)
+    want = raw_by_topic(src)
     assert len(want[topics.CLOCK]) == STEPS + 1 and len(want[topics.SENSOR]) == STEPS
     assert len(want[topics.DETECTOR]) == STEPS and len(want[topics.ALARM]) >= 1  # what is held back exists
     out = tmp_path / "refed.mcap"
@@ -69,7 +61,7 @@ def test_the_file_waits_for_every_message_the_scenario_fixes(source: tuple[Path,
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     assert got["fed_last"] >= 1
     assert got == {"closed_early": False, "completed": True, "fed_last": got["fed_last"]}, got
-    refed = _messages(out)
+    refed = raw_by_topic(out)
     for topic, msgs in want.items():
         if topic != topics.ROSOUT:
             assert sorted(refed.get(topic, [])) == sorted(msgs), topic

@@ -35,6 +35,8 @@ from conftest import ROOT, RSW
 from mcap.reader import make_reader
 from mcap_ros2._dynamic import generate_dynamic
 
+from integration.readers import raw_by_topic
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 STEPS = "1500"  # long enough to watch live; run 0 of the study is the same run without --foxglove
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
@@ -257,14 +259,6 @@ def _in_thread(coro: Any) -> Any:
         return pool.submit(asyncio.run, coro).result()
 
 
-def _messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    out: dict[str, list[tuple[int, bytes]]] = {}
-    with open(path, "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            out.setdefault(channel.topic, []).append((message.log_time, message.data))
-    return out
-
-
 def test_live_run_is_watched_and_recorded_the_same(study: Path, tmp_path: Path) -> None:
     port = _free_port()
     live, plain = tmp_path / "live.mcap", study / "run-0000.mcap"
@@ -289,7 +283,7 @@ def test_live_run_is_watched_and_recorded_the_same(study: Path, tmp_path: Path) 
     for topic, ch in advertised.items():
         assert ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg"
         assert ch["schemaName"] == recorded[topic].name and ch["schema"] == recorded[topic].data.decode()
-    in_file = {data for _, data in _messages(live)["/rsw/plant/state"]}
+    in_file = {data for _, data in raw_by_topic(live)["/rsw/plant/state"]}
     for watch in (first, late):
         assert all(during for _, during, _ in watch["states"])  # decoded while the run went on
         assert all(payload in in_file for _, _, payload in watch["states"])  # the very bytes recorded
@@ -299,7 +293,7 @@ def test_live_run_is_watched_and_recorded_the_same(study: Path, tmp_path: Path) 
         assert {"/rsw/controller/measurement", "/rsw/plant/control", "/rsw/attacker/events"} <= set(watch["counts"])
     assert min(int(m.k) for m, _, _ in late["states"]) > max(int(m.k) for m, _, _ in first["states"])
     # the same run without --foxglove wrote the same messages (rosout holds wall-clock log lines)
-    a, b = _messages(live), _messages(plain)
+    a, b = raw_by_topic(live), raw_by_topic(plain)
     assert set(a) == set(b)
     for topic in a:
         if topic != "/rosout":
