@@ -42,7 +42,8 @@ def main() -> None:
             msgs.append((channel.topic, message.data, deserialize_message(message.data, cls)))
     held = [i for i, (t, _, _) in enumerate(msgs) if t == held_topic][-n_held:]
     assert len(held) == n_held, f"{source} has fewer than {n_held} messages on {held_topic}"
-    first = [m for i, m in enumerate(msgs) if i not in set(held)]
+    held_at = set(held)
+    first = [m for i, m in enumerate(msgs) if i not in held_at]
     last = [msgs[i] for i in held]
     rclpy.init(args=["--ros-args", "--params-file", params])
     executor = SingleThreadedExecutor()

@@ -42,9 +42,9 @@ def forge(node: rclpy.node.Node, seconds: float, steps: int) -> None:
     print("up", flush=True)  # the test starts the run now: our start-up no longer races the run
     deadline = time.monotonic() + 60
     # Forge once the loop runs and measurement and control reach their loop reader and the recorder (the
-    # state writer also matches our own reader, so its count tells less):
-    # beside a loop of runs, discovery once matched the plant's and attacker's readers but not the
-    # controller's or the recorder's within the 5 s of forging, and the test saw no foreign message.
+    # state writer also matches our own reader, so its count tells less). Beside a loop of runs, discovery
+    # once matched the plant's and attacker's readers but not the controller's or the recorder's within
+    # the 5 s of forging, and the test saw no foreign message.
     while ((latest[0] < 20 or min(p.get_subscription_count() for p in (meas, ctl)) < 2)
            and time.monotonic() < deadline):
         rclpy.spin_once(node, timeout_sec=0.05)
