@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import random
 import subprocess
 from pathlib import Path
@@ -30,6 +31,17 @@ def alive(pid: int) -> bool:
     except OSError:
         return False
     return "zombie" not in status.lower()
+
+
+def holders(path: Path) -> list[int]:
+    """The processes that have `path` open (a run's writer process is not a child of the launcher)."""
+    target = str(path.resolve())
+    out = []
+    for fd_dir in Path("/proc").glob("[0-9]*/fd"):
+        with contextlib.suppress(OSError):
+            if any(os.readlink(fd) == target for fd in fd_dir.iterdir()):
+                out.append(int(fd_dir.parent.name))
+    return out
 
 
 def steps_recorded(kids: list[int]) -> int:

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, RSW
 
-from integration.procs import alive, children, cmdline, steps_recorded
+from integration.procs import alive, children, cmdline, holders, steps_recorded
 from rsw_analysis import inspect_run
 from rsw_graph import topics
 
@@ -45,9 +45,10 @@ class Run:
         return next(p for p in self.kids if f" {node} " in cmdline(p))
 
 
-def start(victim: str, out: Path, env: dict[str, str] | None = None, stall_s: float | None = None) -> Run:
+def start(victim: str, out: Path, env: dict[str, str] | None = None, stall_s: float | None = None,
+          layout: tuple[str, ...] = ()) -> Run:
     """A long run; the watchdog's limit is the default unless stall_s is given."""
-    extra = ["--stall-timeout", str(stall_s)] if stall_s else []
+    extra = [*layout, *(["--stall-timeout", str(stall_s)] if stall_s else [])]
     proc = subprocess.Popen([str(RSW), "run", "example3", "--steps", "200000", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
     return Run(victim, out, proc, [])
@@ -174,3 +175,19 @@ def test_disk_full_on_the_output_folder(small_disk: Path, four: list[Run]) -> No
     run = finalized(out)
     assert "disk full" in run["recorder_result"]["error"]
     assert out.stat().st_size < 1024 * 1024
+
+
+def test_disk_full_in_process(small_disk: Path, four: list[Run]) -> None:
+    """The same cell for --in-process, whose records a writer process builds (rsw_bringup.filewriter):
+    the recorder still stops with what fits, counting what the pipe holds, and no process holds the file."""
+    out = small_disk / "full.mcap"
+    four.append(start("recorder", out, layout=("--in-process",)))
+    finish(four)
+    r = four[0]
+    first = r.stderr.strip().splitlines()[0]
+    assert r.rc == 1, r.stderr
+    assert ("node process 'plant+attacker+controller+recorder' exited with code 1" in first
+            and "disk full" in first), first
+    run = finalized(out)
+    assert "disk full" in run["recorder_result"]["error"]
+    assert not holders(out), "a process still holds the file"

@@ -173,7 +173,7 @@ def test_free_bytes_is_the_file_systems_free_space_without_a_size_limit(tmp_path
     with tempfile.TemporaryFile(dir=tmp_path) as f:
         f.write(b"x" * 1000)
         before = os.fstatvfs(f.fileno())
-        got = recorder.free_bytes(f)
+        got = recorder.free_bytes(f, f.tell())
         after = os.fstatvfs(f.fileno())
     # The disk is shared: the free space may move between the looks, but got is one of its values.
     lo, hi = sorted((before.f_bavail * before.f_frsize, after.f_bavail * after.f_frsize))
@@ -181,8 +181,8 @@ def test_free_bytes_is_the_file_systems_free_space_without_a_size_limit(tmp_path
 
 
 def test_free_bytes_is_capped_by_the_soft_file_size_limit(tmp_path: Path) -> None:
-    """Under RLIMIT_FSIZE the room left is the limit minus the file's position (lowered in a child
-    process, so this test process never runs with a limit)."""
+    """Under RLIMIT_FSIZE the room left is the limit minus what the file holds, as its writer counts it
+    (lowered in a child process, so this test process never runs with a limit)."""
     script = textwrap.dedent(f"""
         import os, resource, sys
         from rsw_bringup.recorder import free_bytes
@@ -191,9 +191,9 @@ def test_free_bytes_is_capped_by_the_soft_file_size_limit(tmp_path: Path) -> Non
         with open(os.path.join({str(tmp_path)!r}, "f.bin"), "wb") as f:
             f.write(b"x" * 1000)
             f.flush()
-            at_1000 = free_bytes(f)
+            at_1000 = free_bytes(f, f.tell())
             f.seek(0)
-            at_0 = free_bytes(f)
+            at_0 = free_bytes(f, f.tell())
         print(at_1000, at_0)
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)

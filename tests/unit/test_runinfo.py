@@ -42,7 +42,7 @@ def test_params_file_holds_every_field_with_ros_types() -> None:
     values = doc["/**"]["ros__parameters"]
     assert values == {"scenario_file": "/tmp/s.yaml", "output": "/tmp/o.mcap", "run_id": "r", "run_index": 3,
                       "record": False, "mode": "realtime", "period_ms": 5.0, "on_miss": "zero",
-                      "foxglove_port": 0, "foxglove_host": "127.0.0.1"}
+                      "foxglove_port": 0, "foxglove_host": "127.0.0.1", "file_writer": "inline"}
     assert isinstance(values["period_ms"], float)
     assert p.check() == ""
 
@@ -51,3 +51,4 @@ def test_params_check_names_what_is_wrong() -> None:
     assert "scenario_file" in params.RunParams(scenario_file="").check()
     assert "mode='fast'" in params.RunParams(scenario_file="s", mode="fast").check()
     assert "period_ms=0" in params.RunParams(scenario_file="s", period_ms=0).check()
+    assert "file_writer='thread'" in params.RunParams(scenario_file="s", file_writer="thread").check()

@@ -13,19 +13,17 @@ import functools
 import os
 import re
 import resource
-import signal
 import sys
 
 import rclpy
 from rclpy.node import Node
 from rclpy.task import Future
 
-from rsw_bringup import heartbeat
+from rsw_bringup import heartbeat, lifetime
 from rsw_graph import spin
 from rsw_graph.exits import EXIT_INTERRUPTED
 
 NODE_NAMES = ("plant", "attacker", "controller", "recorder")
-PR_SET_PDEATHSIG = 1
 
 
 def die_with_launcher() -> None:
@@ -36,16 +34,8 @@ def die_with_launcher() -> None:
     that forks, e.g. a command prefix of the several-hosts layout, becomes the parent instead.)
     """
     parent = os.environ.get("RSW_PARENT_PID", "")
-    if not parent.isdigit() or not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-    try:  # the launcher may have died before the prctl took effect
-        os.kill(int(parent), 0)
-    except ProcessLookupError:
-        os._exit(1)
+    if parent.isdigit():
+        lifetime.die_with(int(parent))
 
 
 def make_node(name: str, done: Future) -> Node:
@@ -94,13 +84,15 @@ def cpu_seconds(log_text: str) -> dict[str, float]:
 
 
 def report_cpu(names: str) -> None:
-    """The process's CPU time (all its threads: the executor's and DDS's), last in its log.
+    """The process's CPU time (all its threads: the executor's and DDS's; and its recorder's writer
+    process, rsw_bringup.filewriter, which has exited by now), last in its log.
 
     What a node process costs, read by `rsw bench` (the difference of two runs' lines is the CPU a
     step costs each process: issue 15) and by anyone reading the logs of a slow run.
     """
-    ru = resource.getrusage(resource.RUSAGE_SELF)
-    print(CPU_LINE.format(names=names, user=ru.ru_utime, system=ru.ru_stime), file=sys.stderr, flush=True)
+    ru, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(CPU_LINE.format(names=names, user=ru.ru_utime + kids.ru_utime, system=ru.ru_stime + kids.ru_stime),
+          file=sys.stderr, flush=True)
 
 if __name__ == "__main__":
     sys.exit(main())

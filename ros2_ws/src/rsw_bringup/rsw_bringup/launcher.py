@@ -176,13 +176,14 @@ class Timing:
 
 
 def _params_file(workdir: Path, scenario_file: Path, output: Path, run_id: str, run_index: int,
-                 record: bool, timing: Timing, foxglove: tuple[str, int] | None = None) -> Path:
+                 record: bool, timing: Timing, foxglove: tuple[str, int] | None = None,
+                 file_writer: str = "inline") -> Path:
     p = workdir / "params.yaml"
     host, port = foxglove or ("127.0.0.1", 0)
     p.write_text(params_yaml(RunParams(scenario_file=str(scenario_file), output=str(output), run_id=run_id,
                                        run_index=run_index, record=record, mode=timing.mode,
                                        period_ms=float(timing.period_ms), on_miss=timing.on_miss,
-                                       foxglove_port=port, foxglove_host=host)))
+                                       foxglove_port=port, foxglove_host=host, file_writer=file_writer)))
     return p
 
 
@@ -289,7 +290,10 @@ def run(sc: Scenario, output: Path, *, run_index: int = 0, layout: str = "proces
         work = Path(tmp)
         scenario_file = work / "scenario.yaml"
         scenario_file.write_text(sc.to_yaml())
-        params = _params_file(work, scenario_file, output, run_id, run_index, record, timing, foxglove)
+        # In-process, the loop holds one core and mcap's writer would take 29 % of it: a writer process
+        # on the idle core builds the records (rsw_bringup.filewriter). Processes keep both cores busy.
+        params = _params_file(work, scenario_file, output, run_id, run_index, record, timing, foxglove,
+                              file_writer="process" if layout == "in-process" else "inline")
         env = ros_env(dom, discovery)
         env["ROS_LOG_DIR"] = str(logs_root / "ros-log")
         env[PARENT_ENV] = str(os.getpid())

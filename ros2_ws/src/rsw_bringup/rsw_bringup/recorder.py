@@ -29,10 +29,9 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any, Literal
+from typing import IO, Any, Literal, NoReturn
 
 from diagnostic_msgs.msg import DiagnosticArray
-from mcap.writer import CompressionType, Writer
 from rcl_interfaces.msg import Log
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -44,6 +43,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 
 from rsw_bringup import bagmeta, runinfo
+from rsw_bringup.filewriter import InlineWriter, ProcessWriter
 from rsw_bringup.live import LiveView
 from rsw_bringup.schemas import schema_text, type_hash
 from rsw_graph import local, origin, spin, topics
@@ -82,13 +82,14 @@ class RecorderError(spin.QuietError):
     """The recorder stopped on its own (disk full); the file is finalized and says so."""
 
 
-def free_bytes(f: IO[bytes]) -> int:
-    """Bytes this file may still grow by: free space of its file system, or RLIMIT_FSIZE's rest."""
+def free_bytes(f: IO[bytes], written: int) -> int:
+    """Bytes this file (`written` bytes so far) may still grow by: free space of its file system, or
+    RLIMIT_FSIZE's rest (a writer process inherits the limit)."""
     st = os.fstatvfs(f.fileno())
     free = st.f_bavail * st.f_frsize
     soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
     if soft != resource.RLIM_INFINITY:
-        free = min(free, soft - f.tell())
+        free = min(free, soft - written)
     return free
 
 
@@ -273,8 +274,12 @@ class RecorderNode(LoopNode):
         self._end_ns = 0
         self._unchecked, self._space_checked = 0, False
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library="rsw recorder")
+        try:  # --in-process: the records are built by a writer process on the idle core (rsw_bringup.filewriter)
+            self._writer: InlineWriter | ProcessWriter = (
+                ProcessWriter if self.params.file_writer == "process" else InlineWriter)(self._file, CHUNK_BYTES)
+        except BaseException:
+            self._file.close()
+            raise
         self._run_meta = run_metadata(self)
         self._writer.add_metadata(runinfo.RUN_RECORD, self._run_meta)
         self._writer.add_metadata("rosbag2", {"serialized_metadata": bagmeta.dump(bagmeta.bag_metadata(
@@ -426,8 +431,10 @@ class RecorderNode(LoopNode):
         if t.foreign_bytes + len(data) > FOREIGN_BYTES_CAP:
             return
         self._check_space(len(data))
-        self._writer.add_message(self._foreign_channel(t), log_time=log_time, data=data,
-                                 publish_time=max(0, stamp_ns), sequence=t.foreign - 1)
+        try:
+            self._writer.add_message(self._foreign_channel(t), log_time, data, max(0, stamp_ns), t.foreign - 1)
+        except OSError as exc:
+            self._write_failed(exc)
         t.foreign_bytes += len(data)
 
     def _origin(self, t: _Topic, data: bytes) -> tuple[bool, bytes]:
@@ -453,8 +460,11 @@ class RecorderNode(LoopNode):
 
     def _write(self, t: _Topic, data: bytes, log_time: int, stamp_ns: int) -> None:
         self._check_space(len(data))
-        self._writer.add_message(t.channel if t.channel is not None else self._channel(t), log_time=log_time,
-                                 data=data, publish_time=stamp_ns if stamp_ns > 0 else 0, sequence=t.count)
+        try:
+            self._writer.add_message(t.channel if t.channel is not None else self._channel(t), log_time, data,
+                                     stamp_ns if stamp_ns > 0 else 0, t.count)
+        except OSError as exc:
+            self._write_failed(exc)
         t.count += 1
         if self._live is not None:  # after the file has it: the live view never changes what is recorded
             self._live.log(t.full, data, log_time)
@@ -569,6 +579,12 @@ class RecorderNode(LoopNode):
             prev = b
         return total
 
+    def _write_failed(self, exc: OSError) -> NoReturn:
+        """A write of the file failed (the disk, or the writer process): stop, finalizing what can be."""
+        self.error = self.error or f"writing {self.path} failed: {exc}"
+        self.close()  # raises RecorderError if the file cannot be finalized either
+        raise RecorderError(self.error) from exc
+
     def _check_space(self, incoming: int) -> None:
         """Stop before the disk is full, while the file can still be finalized with what fit."""
         if self.closed:  # finalizing: the headroom kept for it is what these last writes use
@@ -579,9 +595,10 @@ class RecorderNode(LoopNode):
         if self._unchecked < SPACE_CHECK_BYTES and self._space_checked:
             return
         self._unchecked, self._space_checked = 0, True
-        need = (HEADROOM_BYTES + SPACE_CHECK_BYTES + HEADROOM_PER_CHUNK * (self._file.tell() // CHUNK_BYTES + 1)
-                + incoming)
-        free = free_bytes(self._file)
+        written = self._writer.written()
+        need = (HEADROOM_BYTES + SPACE_CHECK_BYTES + HEADROOM_PER_CHUNK * (written // CHUNK_BYTES + 1)
+                + self._writer.in_flight() + incoming)
+        free = free_bytes(self._file, written)
         if free < need:
             self.error = (f"disk full: {free} bytes left for {self.path}, the recorder keeps {need} to finalize "
                           "the file; recording stopped")
@@ -648,7 +665,10 @@ class RecorderNode(LoopNode):
                 self._adapt(t, infos)
             if t.catch_all is not None:
                 self._settle(t, now - DEDUP_S)
-        self._file.flush()
+        try:
+            self._writer.flush()
+        except OSError as exc:
+            self._write_failed(exc)
 
     def complete(self) -> bool:
         if not all(len(self._seen_k[t]) == n for t, n in self.expected.items()):
@@ -689,8 +709,6 @@ class RecorderNode(LoopNode):
             self._writer.add_metadata("rosbag2", {"serialized_metadata": bagmeta.dump(bagmeta.bag_metadata(
                 Path(self.path).name, entries, start, self._end_ns, self._custom_data(raw)))})
             self._writer.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
         except OSError as exc:  # the disk filled faster than the headroom check could see
             self.error = self.error or f"writing {self.path} failed: {exc}"
             self.get_logger().error(f"{self.error}; the file is truncated at its last complete chunk "
@@ -698,6 +716,7 @@ class RecorderNode(LoopNode):
             raise RecorderError(self.error) from exc
         finally:
             # If its buffer cannot be written either, the chunks before it are on disk.
+            self._writer.abort()
             with contextlib.suppress(OSError):
                 self._file.close()
         self.get_logger().info(f"wrote {self.path} ({steps_recorded} steps, complete={complete})")

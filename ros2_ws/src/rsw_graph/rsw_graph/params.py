@@ -18,6 +18,7 @@ if TYPE_CHECKING:  # the launcher writes params without importing rclpy
 
 MODES = ("lockstep", "realtime")
 ON_MISS = ("hold", "zero")
+FILE_WRITERS = ("inline", "process")
 
 
 def _meta(description: str, **extra: Any) -> dict[str, Any]:
@@ -47,6 +48,10 @@ class RunParams:
         int_range=(0, 65535)))
     foxglove_host: str = field(default="127.0.0.1", metadata=_meta(
         "recorder: the address the live Foxglove server binds (127.0.0.1: this machine only)"))
+    file_writer: str = field(default="inline", metadata=_meta(
+        "recorder: build the MCAP records in its own process (inline) or in a writer process beside it "
+        "(process: what --in-process uses, where the second core is idle)",
+        additional_constraints="one of: " + ", ".join(FILE_WRITERS)))
 
     def check(self) -> str:
         """Why these parameters cannot define a run, or '' if they can."""
@@ -55,6 +60,8 @@ class RunParams:
         if self.mode not in MODES or self.on_miss not in ON_MISS or not self.period_ms > 0:
             return (f"bad timing parameters mode={self.mode!r} (allowed {MODES}), period_ms={self.period_ms} (> 0), "
                     f"on_miss={self.on_miss!r} (allowed {ON_MISS})")
+        if self.file_writer not in FILE_WRITERS:
+            return f"bad parameter file_writer={self.file_writer!r} (allowed {FILE_WRITERS})"
         return ""
 
 
