@@ -107,9 +107,6 @@ class PlantNode(LoopNode):
             self.sigma[self.k] = int(self.sup_state.mode)
             self.strategy = int(self.sup_state.strategy)
         head = codec.header(self.k, self.dt_ns)
-        # /clock first: time k is out before x(k) (the recorder's file waits for both, whatever order DDS gives).
-        if self._clock_pub is not None:
-            self.send(self._clock_pub, codec.Clock(clock=head.stamp))
         mode = int(self.sigma[self.k])
         if self._sensor is not None and self.k < self.scenario.steps:
             sensed = self.noise.sensed(self.k, cast(np.ndarray, np.int64(mode)), np.asarray(self.x))
@@ -117,6 +114,11 @@ class PlantNode(LoopNode):
                                                      strategy=self.strategy))
         self.send(self._pub, codec.PlantState(header=head, k=self.k, x=codec.f64(self.x), mode=mode,
                                               strategy=self.strategy))
+        # /clock last: what the attacker waits for goes first (the loop's critical path; 1.08x the
+        # recorded loop's speed, issue 15). No reader may count on an order between two writers
+        # anyway, and the recorder's file waits for both.
+        if self._clock_pub is not None:
+            self.send(self._clock_pub, codec.Clock(clock=head.stamp))
 
     def _on_control(self, msg: ControlInput) -> None:
         if self.finished:
