@@ -314,7 +314,8 @@ def parser(command: str | None = None) -> argparse.ArgumentParser:
                    "(runs whose file holds a complete run are kept)")
     r.add_argument("--in-process", action="store_true",
                    help="compose all nodes in one process, one executor; they hand each other messages "
-                        "directly, DDS carries them only to readers elsewhere")
+                        "directly, DDS carries them only to readers elsewhere, and a writer process beside "
+                        "it builds the MCAP records")
     r.add_argument("--domain-id", type=int, help="ROS domain id to use (default: a free one from 1..101)")
     r.add_argument("--namespace", default="/rsw", help="the nodes' namespace; topics are NS/plant/state, ... "
                    "(default /rsw). Anything after `--ros-args` at the end of the command line goes to every node")
