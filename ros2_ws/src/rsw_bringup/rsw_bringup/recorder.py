@@ -79,7 +79,8 @@ SPACE_CHECK_BYTES = 32 * 1024  # written between two looks at the free space
 
 
 class RecorderError(spin.QuietError):
-    """The recorder stopped on its own (disk full); the file is finalized and says so."""
+    """The recorder stopped on its own: disk full (the file is finalized and says so), or a write of the file
+    failed (it is cut at its last complete chunk); the message says which."""
 
 
 def free_bytes(f: IO[bytes], written: int) -> int:
