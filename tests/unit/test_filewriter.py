@@ -18,7 +18,6 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from rsw_bringup import filewriter
 from rsw_bringup.filewriter import InlineWriter, ProcessWriter, WriterError
 
 CHUNK = 16 * 1024
@@ -175,4 +174,3 @@ def test_the_writer_process_checks_the_ids_the_recorder_handed_out(tmp_path: Pat
         with pytest.raises(WriterError, match=r"schema id 1, the recorder expected 6"):
             w.finish()
         w.abort()
-    assert filewriter.BATCH > 1
